@@ -1,0 +1,109 @@
+"""Blade-element aerodynamics (paper Sec. VI, generalised to any planform).
+
+Each element sees the air velocity relative to itself, from the body's translation
+relative to the air (wind included) and its rotation: the element velocity relative
+to the air is ``v = vel_b + omega_b x p``. In the section (normal to the mid-chord line)
+
+- ``V_n = v . t``: chordwise onset speed, positive when the leading edge goes first
+  (Eqn 27 for the paper's radial blade: ``V cos(psi) + omega r``);
+- ``V_z = -v . b3``: upflow through the rotation plane, positive when the air meets
+  the lower surface (Eqn 29, ``V_z = V sin(alpha)``); a nose-up twist ``tau`` adds
+  ``tau V_n`` (the onset turned into section axes).
+
+Spanwise flow is ignored (independence principle). The sectional model is the paper's
+linearised BET, consistent to first order in ``V_z / |V_n|`` (Eqns 26, 30, 31):
+
+- lift ``(rho c / 2) [C_l0 V_n^2 + C_la |V_n| V_z]`` normal to the rotation plane,
+  tilted with the onset flow, which gives the in-plane component
+  ``(rho c / 2) C_l0 V_n V_z`` (the autorotative thrust of an upflow);
+- drag ``(rho c / 2) U^2 (C_d0 + k alpha^2)`` along the onset, ``U ~ |V_n|``,
+  ``alpha ~ V_z / |V_n|``: in-plane ``-(rho c / 2)(C_d0 V_n |V_n| + k V_z^2 sgn V_n)``,
+  normal ``(rho c / 2) C_d0 |V_n| V_z``.
+
+Every load is then a linear combination of five functions of ``V_n`` (``V_n^2``,
+``|V_n|``, ``V_n |V_n|``, ``V_n``, ``sgn V_n``) with coefficients that depend on
+``V_z``, twist and the airfoil; the revolution average (`boomerang_jax.averaging`) uses
+the same coefficients with exact averages of those five functions.
+
+``|V_n|`` has a kink where the retreating blade meets reversed flow (``V_n = 0``, the
+circle of Figs 8-10). ``abs_eps`` (m/s) replaces ``|x|`` with ``sqrt(x^2 + eps^2)`` and
+``sgn x`` with ``x / sqrt(x^2 + eps^2)``, so the loads are smooth for ODE solvers; with
+``abs_eps = 0`` the exact functions are used (their gradients stay finite: 0 at 0).
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+N_BASIS = 5  # V_n^2, |V_n|, V_n |V_n|, V_n, sgn V_n
+
+
+def smooth_abs(x, eps: float):
+    """``|x|``, or ``sqrt(x^2 + eps^2)`` when ``eps > 0`` (smooth through 0)."""
+    return jnp.abs(x) if eps == 0.0 else jnp.sqrt(x * x + eps * eps)
+
+
+def smooth_sign(x, eps: float):
+    """``sgn x``, or ``x / sqrt(x^2 + eps^2)`` when ``eps > 0``."""
+    return jnp.sign(x) if eps == 0.0 else x / jnp.sqrt(x * x + eps * eps)
+
+
+def load_basis(v_n, eps: float = 0.0) -> Float[Array, "... 5"]:
+    """The five functions of ``V_n`` the sectional loads are built from."""
+    a = smooth_abs(v_n, eps)
+    return jnp.stack([v_n * v_n, a, v_n * a, v_n, smooth_sign(v_n, eps)], axis=-1)
+
+
+def section_load_coefficients(airfoil, v_z, twist):
+    """Coefficients of the normal and in-plane sectional loads on `load_basis`.
+
+    Multiply by ``rho c / 2`` and dot with ``load_basis(V_n)`` to get the force per unit
+    span (N/m) normal to the rotation plane (+b3) and along the chord (toward the
+    leading edge). ``v_z`` (m/s) and ``twist`` (rad) broadcast together.
+    """
+    cl0, cd0, k = airfoil.cl0, airfoil.cd0, airfoil.cd_alpha2
+    cla = airfoil.cl_alpha + cd0  # the drag's upflow component adds to the lift slope
+    v_z, twist = jnp.broadcast_arrays(jnp.asarray(v_z, dtype=float), twist)
+    zero = jnp.zeros_like(v_z)
+    normal = jnp.stack([cl0 + zero, cla * v_z, cla * twist, zero, zero], axis=-1)
+    inplane = jnp.stack(
+        [cl0 * twist, -2.0 * k * twist * v_z, -(cd0 + k * twist**2), cl0 * v_z, -k * v_z**2],
+        axis=-1,
+    )
+    return normal, inplane
+
+
+class ElementLoads(eqx.Module):
+    """Per-element aerodynamic force and moment about the CG, body frame (N, N m)."""
+
+    force: Float[Array, "blades n 3"]
+    moment: Float[Array, "blades n 3"]
+
+    def total(self) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
+        """Force and moment on the whole body."""
+        return jnp.sum(self.force, axis=(0, 1)), jnp.sum(self.moment, axis=(0, 1))
+
+
+def element_loads(
+    elements, airfoil, vel_b, omega_b, air_density, abs_eps: float = 0.0
+) -> ElementLoads:
+    """Instantaneous blade-element loads.
+
+    Args:
+        elements: `boomerang_jax.geometry.BladeElements` (body frame, from the CG).
+        airfoil: `boomerang_jax.Airfoil`.
+        vel_b: velocity of the CG relative to the air, body frame (m/s).
+        omega_b: body angular velocity, body frame (rad/s).
+        air_density: kg/m^3.
+        abs_eps: smoothing of ``|V_n|`` (m/s), see the module docstring.
+    """
+    p = elements.position
+    v = vel_b + jnp.cross(omega_b, p)
+    v_n = jnp.sum(v * elements.chord_dir, axis=-1)
+    normal, inplane = section_load_coefficients(airfoil, -v[..., 2], elements.twist)
+    basis = load_basis(v_n, abs_eps)
+    scale = 0.5 * air_density * elements.chord * elements.width
+    l_z = scale * jnp.sum(normal * basis, axis=-1)
+    l_t = scale * jnp.sum(inplane * basis, axis=-1)
+    force = l_z[..., None] * jnp.array([0.0, 0.0, 1.0]) + l_t[..., None] * elements.chord_dir
+    return ElementLoads(force=force, moment=jnp.cross(p, force))

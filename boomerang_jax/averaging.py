@@ -1,0 +1,183 @@
+"""Revolution-averaged blade-element loads and coefficients, for any planform.
+
+Frames. The *disk frame* ``(d1, d2, d3)`` does not spin: ``d3 = b3`` is the spin axis,
+``d1`` the direction of the CG's velocity relative to the air projected on the rotation
+plane, ``d2 = d3 x d1``. The CG moves through the air at ``V (cos(alpha) d1 -
+sin(alpha) d3)``: ``alpha > 0`` when the air meets the lower surface.
+
+Exact averages. Seen from the disk frame an element's chordwise onset speed is a
+sinusoid plus a constant, ``V_n(phi) = A cos(phi) + B`` with ``A = V cos(alpha)``,
+``B = omega (d3 x p) . t`` (phi is the element's own phase, 0 when its chord points
+along the flight direction), and ``V_z = V sin(alpha)`` is constant. The sectional
+loads are linear in five functions of ``V_n`` (`boomerang_jax.aero.load_basis`), and
+their revolution averages, plain and weighted by ``cos(phi)`` (for moment arms and
+in-plane directions), are elementary: the paper's Eqns 34 and 48 are the radial
+special case. The averages here are exact for the BET model, with no azimuth
+quadrature; `revolution_average_by_quadrature` checks them by brute force.
+
+Coefficients (``q = rho V^2 / 2``, reference area ``S`` and radius ``R``) follow the
+paper's signs for either handedness ``s`` (+1 counter-clockwise): ``C_L`` lift along
+``d3``; ``C_D`` drag against ``d1``; ``C_S`` side force toward the advancing side
+``-s d2``; ``C_M`` rolling moment about ``-s d1`` (positive raises the advancing side,
+Eqn 45); ``C_Y`` pitching moment about the advancing-side axis ``-s d2`` (Eqn 58);
+``C_Q`` spin torque along ``s d3`` (positive spins the boomerang up; negative is spin
+damping).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from .aero import element_loads, section_load_coefficients
+
+_TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
+
+
+def _antiderivatives(phi, a, b):
+    """``G[j, k](phi) = int_0^phi (a cos + b)^j cos^k``, j = 0..2, k = 0..1."""
+    s, c = jnp.sin(phi), jnp.cos(phi)
+    p0, p1, p2, p3 = phi, s, 0.5 * (phi + s * c), s - s**3 / 3.0
+    return (
+        (p0, p1),
+        (a * p1 + b * p0, a * p2 + b * p1),
+        (a * a * p2 + 2 * a * b * p1 + b * b * p0, a * a * p3 + 2 * a * b * p2 + b * b * p1),
+    )
+
+
+def basis_averages(a, b):
+    """Revolution averages of the five load functions of ``x = a cos(phi) + b``.
+
+    Returns ``(m0, m1)``, each ``(..., 5)``: ``m0 = <f(x)>`` and ``m1 = <f(x) cos(phi)>``
+    over a revolution, for ``f`` in ``(x^2, |x|, x |x|, x, sgn x)``; ``a >= 0``.
+    Exact (no quadrature), with finite gradients everywhere.
+    """
+    a, b = jnp.broadcast_arrays(jnp.asarray(a, dtype=float), jnp.asarray(b, dtype=float))
+    # x > 0 for phi < phi_c, where a cos(phi_c) + b = 0; phi_c = pi (0) if x never changes
+    # sign and is positive (negative).
+    moving = a > 0.0
+    ratio = jnp.where(moving, -b / jnp.where(moving, a, 1.0), -jnp.sign(b) * 2.0)
+    crossing = jnp.abs(ratio) < 1.0 - _TANGENCY
+    phi_c = jnp.where(
+        crossing,
+        jnp.arccos(jnp.where(crossing, ratio, 0.0)),
+        jnp.where(ratio >= 0.0, 0.0, jnp.pi),
+    )
+    g_c = _antiderivatives(phi_c, a, b)
+    g_pi = _antiderivatives(jnp.pi + 0.0 * a, a, b)
+
+    def unsigned(j, k):
+        return g_pi[j][k] / jnp.pi
+
+    def signed(j, k):
+        return (2.0 * g_c[j][k] - g_pi[j][k]) / jnp.pi
+
+    def stack(k):
+        return jnp.stack(
+            [unsigned(2, k), signed(1, k), signed(2, k), unsigned(1, k), signed(0, k)], -1
+        )
+
+    return stack(0), stack(1)
+
+
+class DiskLoads(eqx.Module):
+    """Revolution-averaged force (N) and moment about the CG (N m), disk frame."""
+
+    force: Float[Array, "3"]
+    moment: Float[Array, "3"]
+
+
+def averaged_loads(elements, airfoil, speed_inplane, upflow, omega, air_density) -> DiskLoads:
+    """Exact revolution average of the blade-element loads.
+
+    Args:
+        elements: `boomerang_jax.geometry.BladeElements`.
+        airfoil: `boomerang_jax.Airfoil`.
+        speed_inplane: ``V cos(alpha)``, the CG's in-plane speed relative to air (m/s, >= 0).
+        upflow: ``V sin(alpha)``, air velocity through the disk from below (m/s).
+        omega: spin rate about +b3 (rad/s; negative for clockwise).
+        air_density: kg/m^3.
+    """
+    p, t = elements.position, elements.chord_dir
+    n = jnp.stack([-t[..., 1], t[..., 0], jnp.zeros_like(t[..., 0])], -1)  # d3 x t
+    p_t = jnp.sum(p * t, -1)
+    p_n = jnp.sum(p * n, -1)
+    p_z = p[..., 2]
+    m0, m1 = basis_averages(speed_inplane + 0.0 * p_n, -omega * p_n)
+    normal, inplane = section_load_coefficients(airfoil, upflow, elements.twist)
+    scale = 0.5 * air_density * elements.chord * elements.width
+    lz0, lz1 = scale * jnp.sum(normal * m0, -1), scale * jnp.sum(normal * m1, -1)
+    lt0, lt1 = scale * jnp.sum(inplane * m0, -1), scale * jnp.sum(inplane * m1, -1)
+    force = jnp.stack([jnp.sum(lt1), jnp.zeros(()), jnp.sum(lz0)])
+    moment = jnp.stack([jnp.sum(lz1 * p_n), jnp.sum(-lz1 * p_t + p_z * lt1), jnp.sum(-p_n * lt0)])
+    return DiskLoads(force=force, moment=moment)
+
+
+class Coefficients(eqx.Module):
+    """Revolution-averaged force and moment coefficients (see the module docstring)."""
+
+    lift: Float[Array, "..."]
+    drag: Float[Array, "..."]
+    side: Float[Array, "..."]
+    rolling: Float[Array, "..."]
+    pitching: Float[Array, "..."]
+    spin: Float[Array, "..."]
+
+
+def coefficients_from_loads(loads: DiskLoads, q_area, radius, handedness) -> Coefficients:
+    """Nondimensionalise disk-frame loads by ``q S`` and ``q S R``."""
+    s = handedness
+    f, m = loads.force, loads.moment
+    qsr = q_area * radius
+    return Coefficients(
+        lift=f[..., 2] / q_area,
+        drag=-f[..., 0] / q_area,
+        side=-s * f[..., 1] / q_area,
+        rolling=-s * m[..., 0] / qsr,
+        pitching=-s * m[..., 1] / qsr,
+        spin=s * m[..., 2] / qsr,
+    )
+
+
+def averaged_coefficients(design, chi, alpha, n_per_blade: int = 16) -> Coefficients:
+    """Revolution-averaged coefficients of ``design`` at tip-speed ratio ``chi`` and
+    angle of attack ``alpha`` (rad), from its blade elements (exact in azimuth,
+    Gauss-Legendre in span). Independent of speed and air density (linear BET)."""
+    ref = design.reference_quantities()
+    elements = design.elements(n_per_blade)
+    omega = design.handedness * chi / ref.radius  # at unit speed
+    loads = averaged_loads(elements, design.airfoil, jnp.cos(alpha), jnp.sin(alpha), omega, 1.0)
+    return coefficients_from_loads(loads, 0.5 * ref.area, ref.radius, design.handedness)
+
+
+def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths):
+    """Instantaneous loads per blade as the body turns through ``azimuths`` (rad).
+
+    The body is rotated by each azimuth about d3 (from its planform orientation, b1 =
+    d1); returns `DiskLoads` with arrays ``(n_azimuth, n_blades, 3)`` in the disk frame.
+    """
+    vel_d = jnp.stack([speed_inplane, 0.0 * speed_inplane, -upflow])
+    omega_b = jnp.stack([0.0 * omega, 0.0 * omega, omega])
+
+    def at(psi):
+        c, s = jnp.cos(psi), jnp.sin(psi)
+        body_to_disk = jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        loads = element_loads(elements, airfoil, body_to_disk.T @ vel_d, omega_b, air_density)
+        per_blade = lambda x: jnp.sum(x, axis=1) @ body_to_disk.T  # noqa: E731
+        return per_blade(loads.force), per_blade(loads.moment)
+
+    force, moment = jax.vmap(at)(azimuths)
+    return DiskLoads(force=force, moment=moment)
+
+
+def revolution_average_by_quadrature(
+    elements, airfoil, speed_inplane, upflow, omega, air_density, n_azimuth: int = 720
+) -> DiskLoads:
+    """Brute-force revolution average: instantaneous loads at ``n_azimuth`` equally spaced
+    body azimuths (periodic trapezoid rule). An independent check of `averaged_loads`;
+    it converges as ``n_azimuth^-2`` because of the ``|V_n|`` kinks."""
+    azimuths = 2.0 * jnp.pi * jnp.arange(n_azimuth) / n_azimuth
+    sweep = azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths)
+    return DiskLoads(
+        force=jnp.mean(jnp.sum(sweep.force, 1), 0), moment=jnp.mean(jnp.sum(sweep.moment, 1), 0)
+    )

@@ -1,0 +1,238 @@
+"""Reading designs from TOML files (units stated in the file, converted to SI).
+
+A design file has a ``[units]`` table (``length``, ``mass``, ``angle``) that sets the
+unit of every plain number; densities are then ``mass/length^3``, areas ``length^2``
+and inertias ``mass*length^2``. Any single value may instead be written
+``{ value = 0.036, unit = "lbm/in^3" }``. Unknown keys and units are errors, as are
+out-of-range numbers (`boomerang_jax.DesignError`, naming the field and the value).
+See ``design/vassberg_v.toml`` for a commented example of every table.
+"""
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .design import Airfoil, Ballast, Design, Planform, Reference, no_ballast
+from .mass import MassProperties, mirror_mass_properties
+from .units import UNITS_BY_DIMENSION
+from .validation import DesignError
+
+BLADE_FIELDS = {
+    "span": ("length", None),
+    "root_chord": ("length", None),
+    "arm_angle": ("angle", None),
+    "taper": ("dimensionless", 1.0),
+    "sweep": ("angle", 0.0),
+    "offset": ("length", 0.0),
+    "root_radius": ("length", 0.0),
+    "twist": ("angle", 0.0),
+}
+AIRFOIL_FIELDS = {
+    "cl0": ("dimensionless", None),
+    "cl_alpha": ("per_radian", None),
+    "cd0": ("dimensionless", 0.0),
+    "cd_alpha2": ("per_radian_squared", 0.0),
+    "thickness_ratio": ("dimensionless", None),
+    "max_thickness_x": ("dimensionless", 0.35),
+}
+REFERENCE_FIELDS = {"chord": ("length", None), "radius": ("length", None), "area": ("area", None)}
+MASS_FIELDS = {"mass": ("mass", None), "cg": ("length", None), "inertia": ("inertia", None)}
+BALLAST_FIELDS = {"mass": ("mass", None), "position": ("length", None)}
+TOP_LEVEL = {
+    "name", "description", "source", "handedness", "units", "airfoil", "material",
+    "blades", "reference", "mass_override", "ballast",
+}  # fmt: skip
+
+
+def design_path(name: str) -> Path:
+    """Path of a built-in design by name (``"vassberg_v"``, ``"idealised_pair"``, ...)."""
+    path = resources.files("boomerang_jax.designs") / f"{name}.toml"
+    if not path.is_file():
+        available = ", ".join(builtin_designs())
+        raise DesignError(f"no built-in design {name!r}; available: {available}")
+    return Path(str(path))
+
+
+def builtin_designs() -> list[str]:
+    """Names of the built-in designs."""
+    return sorted(
+        p.name[: -len(".toml")]
+        for p in resources.files("boomerang_jax.designs").iterdir()
+        if p.name.endswith(".toml")
+    )
+
+
+class _Reader:
+    """Converts one file's numbers to SI, with errors that name the key."""
+
+    def __init__(self, units: dict, where: str):
+        self.where = where
+        unknown = set(units) - {"length", "mass", "angle"}
+        if unknown:
+            raise DesignError(f"{where}: unknown key units.{sorted(unknown)[0]}")
+        self.default = {
+            "length": self._unit_name("length", units.get("length", "m")),
+            "mass": self._unit_name("mass", units.get("mass", "kg")),
+            "angle": self._unit_name("angle", units.get("angle", "rad")),
+        }
+        length, mass = self.default["length"], self.default["mass"]
+        self.default.update(
+            area=f"{length}^2",
+            density=f"{mass}/{length}^3",
+            inertia=f"{mass}*{length}^2",
+            dimensionless="1",
+            per_radian="1/rad",
+            per_radian_squared="1/rad^2",
+        )
+
+    def _unit_name(self, dimension: str, unit: str) -> str:
+        if unit not in UNITS_BY_DIMENSION[dimension]:
+            allowed = ", ".join(UNITS_BY_DIMENSION[dimension])
+            raise DesignError(
+                f"{self.where}: unknown {dimension} unit {unit!r}; allowed: {allowed}"
+            )
+        return unit
+
+    def value(self, key: str, raw, dimension: str) -> np.ndarray:
+        unit = self.default[dimension]
+        if isinstance(raw, dict):
+            extra = set(raw) - {"value", "unit"}
+            if extra or "value" not in raw or "unit" not in raw:
+                raise DesignError(
+                    f"{self.where}: {key} must be a number or {{ value = ..., unit = ... }}"
+                )
+            unit, raw = raw["unit"], raw["value"]
+        factors = dict(UNITS_BY_DIMENSION[dimension])
+        if dimension == "per_radian":
+            factors["1/deg"] = 180.0 / np.pi
+        if unit not in factors:
+            raise DesignError(
+                f"{self.where}: {key} has unknown unit {unit!r}; allowed: {', '.join(factors)}"
+            )
+        try:
+            array = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise DesignError(f"{self.where}: {key} = {raw!r} is not a number") from None
+        return array * factors[unit]
+
+    def table(self, prefix: str, raw: dict, fields: dict) -> dict:
+        if not isinstance(raw, dict):
+            raise DesignError(f"{self.where}: {prefix} must be a table")
+        unknown = set(raw) - set(fields)
+        if unknown:
+            raise DesignError(
+                f"{self.where}: unknown key {prefix}.{sorted(unknown)[0]}; "
+                f"allowed: {', '.join(fields)}"
+            )
+        out = {}
+        for name, (dimension, default) in fields.items():
+            if name in raw:
+                out[name] = self.value(f"{prefix}.{name}", raw[name], dimension)
+            elif default is None:
+                raise DesignError(f"{self.where}: missing {prefix}.{name}")
+            else:
+                out[name] = np.asarray(default, dtype=float)
+        return out
+
+
+def load_design(source, coefficient_set: str | None = None) -> Design:
+    """Load a design from a TOML file path, or a built-in design by name.
+
+    ``coefficient_set`` picks one of the file's ``[airfoil.coefficient_sets.*]``
+    (e.g. ``"2d"`` or ``"3d"`` for the paper's Eqns 74 and 75); by default the file's
+    ``airfoil.coefficient_set``.
+    """
+    path = Path(source)
+    if not path.suffix and not path.exists():
+        path = design_path(str(source))
+    where = path.name
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise DesignError(f"design file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as error:
+        raise DesignError(f"{where}: not valid TOML ({error})") from None
+    try:
+        return _design_from_dict(data, where, coefficient_set)
+    except DesignError as error:
+        message = str(error)
+        raise DesignError(message if message.startswith(where) else f"{where}: {message}") from None
+
+
+def _design_from_dict(data: dict, where: str, coefficient_set: str | None) -> Design:
+    unknown = set(data) - TOP_LEVEL
+    if unknown:
+        raise DesignError(
+            f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(sorted(TOP_LEVEL))}"
+        )
+    reader = _Reader(data.get("units", {}), where)
+    handedness = {"right": 1, "left": -1}.get(data.get("handedness", "right"))
+    if handedness is None:
+        raise DesignError(f"{where}: handedness = {data['handedness']!r}; allowed: 'right', 'left'")
+
+    airfoil_raw = dict(data.get("airfoil", {}))
+    sets = airfoil_raw.pop("coefficient_sets", None)
+    chosen = airfoil_raw.pop("coefficient_set", None)
+    if sets is not None:
+        name = coefficient_set or chosen
+        if name not in sets:
+            raise DesignError(
+                f"coefficient set {name!r} is not in airfoil.coefficient_sets "
+                f"(available: {', '.join(sets)})"
+            )
+        airfoil_raw.update(sets[name])
+        set_label = name
+    elif coefficient_set is not None:
+        raise DesignError(f"coefficient set {coefficient_set!r} requested but none defined")
+    else:
+        set_label = "default"
+    airfoil = Airfoil(**reader.table("airfoil", airfoil_raw, AIRFOIL_FIELDS))
+
+    blades_raw = data.get("blades")
+    if not blades_raw:
+        raise DesignError(f"{where}: at least one [[blades]] entry is required")
+    blades = [reader.table(f"blades[{i}]", b, BLADE_FIELDS) for i, b in enumerate(blades_raw)]
+    planform = Planform(**{k: np.stack([b[k] for b in blades]) for k in BLADE_FIELDS})
+
+    material = reader.table("material", data.get("material", {}), {"density": ("density", None)})
+
+    ballast = no_ballast()
+    if data.get("ballast"):
+        entries = [
+            reader.table(f"ballast[{i}]", b, BALLAST_FIELDS) for i, b in enumerate(data["ballast"])
+        ]
+        ballast = Ballast(
+            mass=np.stack([e["mass"] for e in entries]),
+            position=np.stack([e["position"].reshape(3) for e in entries]),
+        )
+
+    reference = None
+    if "reference" in data:
+        reference = Reference(**reader.table("reference", data["reference"], REFERENCE_FIELDS))
+
+    mass_override = None
+    if "mass_override" in data:
+        props = reader.table("mass_override", data["mass_override"], MASS_FIELDS)
+        inertia = props["inertia"]
+        if inertia.shape not in [(3,), (3, 3)]:
+            raise DesignError("mass_override.inertia must be 3 principal moments or a 3x3 table")
+        if props["cg"].shape != (3,):
+            raise DesignError("mass_override.cg must be a 3-vector")
+        mass_override = MassProperties(mass=props["mass"], cg=props["cg"], inertia=inertia)
+        if handedness < 0:
+            mass_override = mirror_mass_properties(mass_override)
+
+    name = data.get("name", where.removesuffix(".toml"))
+    return Design(
+        planform=planform,
+        airfoil=airfoil,
+        density=material["density"],
+        ballast=ballast,
+        reference=reference,
+        mass_override=mass_override,
+        handedness=handedness,
+        name=f"{name} ({set_label})" if sets is not None else name,
+    )
