@@ -216,15 +216,16 @@ class Design(eqx.Module):
     def reference_quantities(self) -> Reference:
         """Reference chord, radius, area: as given, or derived.
 
-        Derived: ``R`` is the largest distance of a blade tip's mid-chord point from the
-        CG (in the plane), ``S`` the planform area, ``C = S / (n_blades R)``; for the
-        paper's idealised blades this is its ``R``, ``S = N R C`` and ``C``.
+        Derived: ``R`` is the mean distance of the blade tips' mid-chord points from the
+        CG (in the plane; a mean, not a max, so it stays differentiable when tips tie),
+        ``S`` the planform area, ``C = S / (n_blades R)``; for the paper's idealised
+        blades this is its ``R``, ``S = N R C`` and ``C``.
         """
         if self.reference is not None:
             return self.reference
         lines = geometry.blade_lines(self.planform, self.handedness)
         tips = lines.root + self.planform.span[:, None] * lines.direction
         cg = self.mass_properties().cg
-        radius = jnp.max(jnp.linalg.norm(tips - cg[:2], axis=-1))
+        radius = jnp.mean(jnp.linalg.norm(tips - cg[:2], axis=-1))
         area = self.planform_area()
         return Reference(chord=area / (self.planform.n_blades * radius), radius=radius, area=area)

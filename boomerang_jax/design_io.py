@@ -69,6 +69,7 @@ class _Reader:
 
     def __init__(self, units: dict, where: str):
         self.where = where
+        self.as_written: dict[str, str] = {}  # key -> value and unit as in the file
         unknown = set(units) - {"length", "mass", "angle"}
         if unknown:
             raise DesignError(f"{where}: unknown key units.{sorted(unknown)[0]}")
@@ -115,7 +116,18 @@ class _Reader:
             array = np.asarray(raw, dtype=float)
         except (TypeError, ValueError):
             raise DesignError(f"{self.where}: {key} = {raw!r} is not a number") from None
+        shown_unit = "" if unit == "1" else f" {unit}"
+        self.as_written[key] = (f"{raw:g}" if array.ndim == 0 else f"{raw}") + shown_unit
         return array * factors[unit]
+
+    def explain(self, message: str) -> str:
+        """Add the value as written in the file to a range error about that key."""
+        key, sep, rest = message.partition(" = ")
+        if sep and key in self.as_written and " is " in rest:
+            si_value, _, tail = rest.partition(" is ")
+            if tail.startswith("outside") and si_value != self.as_written[key]:
+                return f"{key} = {self.as_written[key]} ({si_value}) is {tail}"
+        return message
 
     def table(self, prefix: str, raw: dict, fields: dict) -> dict:
         if not isinstance(raw, dict):
@@ -155,20 +167,22 @@ def load_design(source, coefficient_set: str | None = None) -> Design:
         raise DesignError(f"design file {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as error:
         raise DesignError(f"{where}: not valid TOML ({error})") from None
-    try:
-        return _design_from_dict(data, where, coefficient_set)
-    except DesignError as error:
-        message = str(error)
-        raise DesignError(message if message.startswith(where) else f"{where}: {message}") from None
-
-
-def _design_from_dict(data: dict, where: str, coefficient_set: str | None) -> Design:
     unknown = set(data) - TOP_LEVEL
     if unknown:
-        raise DesignError(
-            f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(sorted(TOP_LEVEL))}"
-        )
+        allowed = ", ".join(sorted(TOP_LEVEL))
+        raise DesignError(f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {allowed}")
     reader = _Reader(data.get("units", {}), where)
+    try:
+        return _design_from_dict(data, reader, coefficient_set)
+    except DesignError as error:
+        message = str(error)
+        if not message.startswith(where):
+            message = f"{where}: {reader.explain(message)}"
+        raise DesignError(message) from None
+
+
+def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) -> Design:
+    where = reader.where
     handedness = {"right": 1, "left": -1}.get(data.get("handedness", "right"))
     if handedness is None:
         raise DesignError(f"{where}: handedness = {data['handedness']!r}; allowed: 'right', 'left'")

@@ -148,7 +148,8 @@ def blade_mass_properties(planform, airfoil, density, handedness: int) -> MassPr
     spread = (
         (section.var_x * chord**2)[..., None, None] * t3[..., :, None] * t3[..., None, :]
         + (section.var_z * (thick * chord) ** 2)[..., None, None] * jnp.outer(z3, z3)
-        + (section.cov_xz * thick * chord**2)[..., None, None]
+        # x runs from the leading edge aft, i.e. along -t: the covariance with z flips sign.
+        - (section.cov_xz * thick * chord**2)[..., None, None]
         * (t3[..., :, None] * z3 + z3[:, None] * t3[..., None, :])
     )
     d = centroid - cg

@@ -183,3 +183,46 @@ def test_no_nan_gradients_over_the_chi_alpha_grid(vassberg, tri_blade):
     for design in (vassberg, tri_blade):
         g = eqx.filter_jit(grad)(design, chi_grid, alpha_grid)
         assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(g))
+
+
+@eqx.filter_jit
+def _trim_and_radii(design):
+    """Planform trim alpha (Eqn 68 target from the design's own inertia, theta = 60 deg,
+    chi = 1.2) and the path radii of Eqn 63 and of the planform rolling moment."""
+    theta, chi = 60 * DEGREE, 1.2
+    props, ref = design.mass_properties(), design.reference_quantities()
+    target = th.trim_ratio(props.inertia[2, 2], props.mass, ref.radius, theta, chi)
+
+    def coefficients(alpha):
+        c = av.averaged_coefficients(design, chi, alpha, n_per_blade=6)
+        return c.lift, c.rolling
+
+    solution = th.trim(coefficients, target)
+    _, cm = coefficients(0.0)
+    rp63 = th.flight_path_radius(props.mass, theta, design.airfoil.cl0, ref.area, 1.225)
+    rp = th.flight_path_radius_gyroscopic(
+        props.inertia[2, 2], theta, chi, cm, ref.area, ref.radius, 1.225
+    )
+    return jnp.stack([solution.alpha, rp63, rp])
+
+
+_trim_and_radii_jacobian = eqx.filter_jit(jax.jacobian(_trim_and_radii))
+
+
+@pytest.mark.parametrize(
+    "leaf",
+    [
+        lambda d: d.planform.root_chord,
+        lambda d: d.planform.sweep,
+        lambda d: d.airfoil.cl0,
+        lambda d: d.airfoil.thickness_ratio,
+        lambda d: d.ballast.mass,
+    ],
+)
+def test_trim_and_radius_gradients_match_finite_differences(tri_blade, leaf):
+    assert bool(jnp.isfinite(_trim_and_radii(tri_blade)[0]))  # this design trims
+    jac = _trim_and_radii_jacobian(tri_blade)
+    scale = float(np.max(np.abs(np.asarray(leaf(tri_blade)))))
+    for k in range(3):
+        fd = central_difference(lambda d, k=k: _trim_and_radii(d)[k], tri_blade, leaf, 1e-6 * scale)
+        np.testing.assert_allclose(leaf(jac)[k], fd, rtol=1e-5, atol=1e-9)

@@ -1,0 +1,67 @@
+"""The `boomerang theory` command, as a user runs it."""
+
+import json
+
+import numpy as np
+import pytest
+
+from boomerang_jax.cli import main
+from boomerang_jax.units import INCH, SLUG
+
+REQUIRED = [
+    "mass_kg", "cg_m", "inertia_kg_m2", "flight_path_radius_m", "flight_path_radius_chi_m",
+    "equilibrium_inclination_deg", "chi_min", "cl_bar", "cm_bar", "trim_ratio",
+    "trim_alpha_deg", "stable",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def theory_json():
+    def run(*args):
+        import contextlib
+        import io
+
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            assert main(["theory", "--json", *args]) == 0
+        return json.loads(out.getvalue())
+
+    return run
+
+
+def test_theory_json_for_the_built_in_v(theory_json):
+    result = theory_json()
+    assert all(key in result for key in REQUIRED)
+    np.testing.assert_allclose(result["mass_kg"], 0.0207 * SLUG)
+    assert np.shape(result["cg_m"]) == (3,) and np.shape(result["inertia_kg_m2"]) == (3, 3)
+    np.testing.assert_allclose(result["flight_path_radius_m"] / INCH, 2783, atol=2)  # Sec. XII
+    # Eqn 64 at chi = 1: sin^2 = 1/(3/4 + 1/2); Eqn 44/57 at alpha = 0.
+    np.testing.assert_allclose(
+        result["equilibrium_inclination_deg"], np.degrees(np.arcsin(np.sqrt(0.8)))
+    )
+    np.testing.assert_allclose([result["cl_bar"], result["cm_bar"]], [0.262 * 5 / 6, 0.262 / 3])
+    np.testing.assert_allclose(
+        result["trim_ratio"], 0.534 / (0.0207 * 144) * np.sin(np.radians(75)) ** 2
+    )
+    assert result["trim_exists"] is False and result["trim_alpha_deg"] is None
+
+
+def test_theory_trims_a_design_that_can(theory_json):
+    result = theory_json("--design", "tri_blade", "--chi", "1.2", "--theta-deg", "60")
+    assert result["trim_exists"] and result["stable"]
+    assert -20 < result["trim_alpha_deg"] < 20
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--chi", "-1"], "chi = -1 is outside (0, 20)"),
+        (["--theta-deg", "120"], "theta = 120 deg is outside (0, 90] deg"),
+        (["--design", "no_such_design"], "no built-in design 'no_such_design'"),
+        (["--design", "missing.toml"], "design file 'missing.toml' does not exist"),
+    ],
+)
+def test_theory_bad_input_is_one_line(capsys, args, message):
+    assert main(["theory", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and "Traceback" not in err
