@@ -80,11 +80,11 @@ def paper_vs_ours(paper, ours, tolerance, unit: str = "", reason: str | None = N
     """A JSON record of a number printed in the paper beside ours.
 
     ``agrees`` is ``|ours - paper| <= tolerance`` (e.g. half a unit in the paper's last
-    printed digit); ``reason`` (one line) explains a disagreement.
+    printed digit); ``reason`` (one line) explains a disagreement and is kept only then.
     """
     ours = float(ours)
     record = {"paper": paper, "ours": ours, "unit": unit, "tolerance": tolerance}
     record["agrees"] = bool(abs(ours - paper) <= tolerance)
-    if reason is not None or not record["agrees"]:
+    if not record["agrees"]:
         record["reason"] = reason or "UNEXPLAINED"
     return record

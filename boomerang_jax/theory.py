@@ -227,8 +227,9 @@ def trim_ratio(spin_inertia, mass, radius, theta, chi):
 class TrimSolution(eqx.Module):
     """Result of `trim`: the trim angle of attack and the state there.
 
-    ``found`` is False when the root solve failed, the root has ``C_L <= 0``, or
-    ``|alpha| > alpha_max`` (outside the linear model); ``alpha`` is then NaN.
+    ``found`` is False when ``C_M - target C_L`` does not change sign on
+    ``[-alpha_max, alpha_max]`` (no trim inside the linear model's range) or the root has
+    ``C_L <= 0``; every other field is then NaN.
     """
 
     alpha: Float[Array, ""]
@@ -238,41 +239,47 @@ class TrimSolution(eqx.Module):
     found: Float[Array, ""]
 
 
-def trim(
-    coefficients: Callable,
-    target,
-    alpha_max: float = 20.0 * DEGREE,
-    alpha_guess: float = 0.0,
-) -> TrimSolution:
+def trim(coefficients: Callable, target, alpha_max: float = 20.0 * DEGREE) -> TrimSolution:
     """Static trim: the ``alpha`` at which ``C_M bar / C_L bar`` equals ``target`` (Eqn 68).
 
     ``coefficients(alpha) -> (C_L bar, C_M bar)`` is any differentiable model (the
-    closed forms, `paper_coefficients`, or a planform average). Solves
-    ``C_M - target C_L = 0`` with Newton's method (optimistix), so ``alpha`` has
-    implicit-function gradients with respect to everything ``coefficients`` and
-    ``target`` depend on. ``ratio_slope`` is Eqn 69's ``d(C_M/C_L)/d alpha`` at the trim.
+    closed forms, `paper_coefficients`, or a planform average). The root of
+    ``C_M - target C_L`` is bracketed in ``[-alpha_max, alpha_max]`` and found by
+    bisection (optimistix), so ``alpha`` has implicit-function gradients with respect to
+    everything ``coefficients`` and ``target`` depend on. ``ratio_slope`` is Eqn 69's
+    ``d(C_M/C_L)/d alpha`` at the trim.
     """
 
-    def residual(alpha, args):
+    def residual(alpha, target):
         cl, cm = coefficients(alpha)
-        return cm - args * cl
+        return cm - target * cl
 
+    target = jnp.asarray(target, dtype=float)
+    lower, upper = -alpha_max, alpha_max
+    at_lower, at_upper = residual(lower, target), residual(upper, target)
+    bracketed = at_lower * at_upper <= 0.0
+    orientation = jax.lax.stop_gradient(jnp.where(at_upper >= at_lower, 1.0, -1.0))
     solution = optx.root_find(
-        residual,
-        optx.Newton(rtol=1e-10, atol=1e-12),
-        jnp.asarray(alpha_guess, dtype=float),
-        args=jnp.asarray(target, dtype=float),
+        lambda alpha, args: args[1] * residual(alpha, args[0]),
+        optx.Bisection(rtol=1e-14, atol=1e-14, flip=False),
+        jnp.zeros(()),
+        args=(target, orientation),
+        options=dict(lower=lower, upper=upper),
         throw=False,
-        max_steps=64,
+        max_steps=256,
     )
     alpha = solution.value
     cl, cm = coefficients(alpha)
-    found = (solution.result == optx.RESULTS.successful) & (cl > 0) & (jnp.abs(alpha) <= alpha_max)
+    found = bracketed & (solution.result == optx.RESULTS.successful) & (cl > 0)
+
+    def valid(x):
+        return jnp.where(found, x, jnp.nan)
+
     return TrimSolution(
-        alpha=jnp.where(found, alpha, jnp.nan),
-        lift=cl,
-        rolling=cm,
-        ratio_slope=stability_slope(coefficients, alpha),
+        alpha=valid(alpha),
+        lift=valid(cl),
+        rolling=valid(cm),
+        ratio_slope=valid(stability_slope(coefficients, alpha)),
         found=found,
     )
 

@@ -224,5 +224,5 @@ def test_trim_and_radius_gradients_match_finite_differences(tri_blade, leaf):
     jac = _trim_and_radii_jacobian(tri_blade)
     scale = float(np.max(np.abs(np.asarray(leaf(tri_blade)))))
     for k in range(3):
-        fd = central_difference(lambda d, k=k: _trim_and_radii(d)[k], tri_blade, leaf, 1e-6 * scale)
+        fd = central_difference(lambda d, k=k: _trim_and_radii(d)[k], tri_blade, leaf, 1e-5 * scale)
         np.testing.assert_allclose(leaf(jac)[k], fd, rtol=1e-5, atol=1e-9)
