@@ -46,22 +46,27 @@ TOP_LEVEL = {
 }  # fmt: skip
 
 
-def design_path(name: str) -> Path:
-    """Path of a built-in design by name (``"vassberg_v"``, ``"idealised_pair"``, ...)."""
-    path = resources.files("boomerang_jax.designs") / f"{name}.toml"
-    if not path.is_file():
-        available = ", ".join(builtin_designs())
-        raise DesignError(f"no built-in design {name!r}; available: {available}")
-    return Path(str(path))
+def _designs_folder() -> Path:
+    """The built-in design files: the installed ``boomerang_jax.designs`` package, or the
+    repository's ``design/`` folder when running from a source checkout."""
+    try:
+        return Path(str(resources.files("boomerang_jax.designs")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "design"
 
 
 def builtin_designs() -> list[str]:
     """Names of the built-in designs."""
-    return sorted(
-        p.name[: -len(".toml")]
-        for p in resources.files("boomerang_jax.designs").iterdir()
-        if p.name.endswith(".toml")
-    )
+    return sorted(p.stem for p in _designs_folder().glob("*.toml"))
+
+
+def design_path(name: str) -> Path:
+    """Path of a built-in design by name (``"vassberg_v"``, ``"idealised_pair"``, ...)."""
+    path = _designs_folder() / f"{name}.toml"
+    if not path.is_file():
+        available = ", ".join(builtin_designs())
+        raise DesignError(f"no built-in design {name!r}; available: {available}")
+    return path
 
 
 class _Reader:
