@@ -26,9 +26,12 @@ Every load is then a linear combination of five functions of ``V_n`` (``V_n^2``,
 the same coefficients with exact averages of those five functions.
 
 ``|V_n|`` has a kink where the retreating blade meets reversed flow (``V_n = 0``, the
-circle of Figs 8-10). ``abs_eps`` (m/s) replaces ``|x|`` with ``sqrt(x^2 + eps^2)`` and
-``sgn x`` with ``x / sqrt(x^2 + eps^2)``, so the loads are smooth for ODE solvers; with
-``abs_eps = 0`` the exact functions are used (their gradients stay finite: 0 at 0).
+circle of Figs 8-10). ``abs_eps`` (m/s) smooths each of the five functions: ``|x|``
+becomes ``sqrt(x^2 + eps^2)``, ``x |x|`` becomes ``x sqrt(x^2 + eps^2)`` and ``sgn x``
+becomes ``x / sqrt(x^2 + eps^2)``, so the loads are smooth for ODE solvers (the products
+of the loads above are expanded on the basis before smoothing, which changes a twisted
+section's in-plane load by ``O(k eps^2)``); with ``abs_eps = 0`` the exact functions are
+used (their gradients stay finite: 0 at 0).
 """
 
 import equinox as eqx
@@ -54,23 +57,49 @@ def load_basis(v_n, eps: float = 0.0) -> Float[Array, "... 5"]:
     return jnp.stack([v_n * v_n, a, v_n * a, v_n, smooth_sign(v_n, eps)], axis=-1)
 
 
-def section_load_coefficients(airfoil, v_z, twist):
-    """Coefficients of the normal and in-plane sectional loads on `load_basis`.
+def section_load_polynomial(airfoil, twist):
+    """The sectional loads' coefficients on `load_basis`, as polynomials in ``V_z``.
 
-    Multiply by ``rho c / 2`` and dot with ``load_basis(V_n)`` to get the force per unit
-    span (N/m) normal to the rotation plane (+b3) and along the chord (toward the
-    leading edge). ``v_z`` (m/s) and ``twist`` (rad) broadcast together.
+    Returns ``(normal, inplane)``, each ``(3, ..., 5)``: the coefficient of basis function
+    ``f`` is ``p[0, ..., f] + p[1, ..., f] V_z + p[2, ..., f] V_z^2``. Multiplied by
+    ``rho c / 2`` and dotted with ``load_basis(V_n)`` they give the force per unit span
+    (N/m) normal to the rotation plane (+b3) and along the chord (toward the leading
+    edge). With twist ``tau`` the section sees ``V_z + tau V_n`` (module docstring):
+
+    - normal: ``C_l0 V_n^2 + C_la' |V_n| (V_z + tau V_n)``, ``C_la' = C_la + C_d0``;
+    - in-plane: ``C_l0 V_n (V_z + tau V_n) - C_d0 V_n |V_n| - k (V_z + tau V_n)^2 sgn V_n``.
     """
     cl0, cd0, k = airfoil.cl0, airfoil.cd0, airfoil.cd_alpha2
     cla = airfoil.cl_alpha + cd0  # the drag's upflow component adds to the lift slope
-    v_z, twist = jnp.broadcast_arrays(jnp.asarray(v_z, dtype=float), twist)
-    zero = jnp.zeros_like(v_z)
-    normal = jnp.stack([cl0 + zero, cla * v_z, cla * twist, zero, zero], axis=-1)
+    tau = jnp.asarray(twist, dtype=float)
+    zero = jnp.zeros_like(tau)
+
+    def row(*entries):
+        return jnp.stack([zero + e for e in entries], axis=-1)
+
+    normal = jnp.stack(
+        [row(cl0, 0.0, cla * tau, 0.0, 0.0), row(0.0, cla, 0.0, 0.0, 0.0), row(0, 0, 0, 0, 0)]
+    )
     inplane = jnp.stack(
-        [cl0 * twist, -2.0 * k * twist * v_z, -(cd0 + k * twist**2), cl0 * v_z, -k * v_z**2],
-        axis=-1,
+        [
+            row(cl0 * tau, 0.0, -(cd0 + k * tau**2), 0.0, 0.0),
+            row(0.0, -2.0 * k * tau, 0.0, cl0, 0.0),
+            row(0.0, 0.0, 0.0, 0.0, -k),
+        ]
     )
     return normal, inplane
+
+
+def section_load_coefficients(airfoil, v_z, twist):
+    """`section_load_polynomial` evaluated at upflow ``v_z`` (m/s): ``(normal, inplane)``,
+    each ``(..., 5)``, on `load_basis`."""
+    normal, inplane = section_load_polynomial(airfoil, twist)
+    powers = jnp.stack([jnp.ones_like(v_z), v_z, v_z * v_z])
+
+    def evaluate(p):
+        return jnp.einsum("m...,m...f->...f", powers, p)
+
+    return evaluate(normal), evaluate(inplane)
 
 
 class ElementLoads(eqx.Module):

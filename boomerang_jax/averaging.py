@@ -29,28 +29,36 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .aero import element_loads, section_load_coefficients
+from .aero import element_loads, section_load_polynomial
 
 _TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
 
 
 def _antiderivatives(phi, a, b):
-    """``G[j, k](phi) = int_0^phi (a cos + b)^j cos^k``, j = 0..2, k = 0..1."""
+    """``G[j][k](phi) = int_0^phi (a cos + b)^j cos^k``, j = 0..2, k = 0..3."""
     s, c = jnp.sin(phi), jnp.cos(phi)
-    p0, p1, p2, p3 = phi, s, 0.5 * (phi + s * c), s - s**3 / 3.0
-    return (
-        (p0, p1),
-        (a * p1 + b * p0, a * p2 + b * p1),
-        (a * a * p2 + 2 * a * b * p1 + b * b * p0, a * a * p3 + 2 * a * b * p2 + b * b * p1),
-    )
+    p = [  # int_0^phi cos^n, n = 0..5
+        phi,
+        s,
+        0.5 * (phi + s * c),
+        s - s**3 / 3.0,
+        0.375 * phi + 0.25 * jnp.sin(2 * phi) + jnp.sin(4 * phi) / 32.0,
+        s - 2.0 * s**3 / 3.0 + s**5 / 5.0,
+    ]
+    return [
+        [p[k] for k in range(4)],
+        [a * p[k + 1] + b * p[k] for k in range(4)],
+        [a * a * p[k + 2] + 2 * a * b * p[k + 1] + b * b * p[k] for k in range(4)],
+    ]
 
 
-def basis_averages(a, b):
-    """Revolution averages of the five load functions of ``x = a cos(phi) + b``.
+def basis_moments(a, b):
+    """Revolution averages ``<f(x) cos^k(phi)>``, ``k = 0..3``, of the five load functions
+    ``f`` in ``(x^2, |x|, x |x|, x, sgn x)`` of ``x = a cos(phi) + b``, ``a >= 0``.
 
-    Returns ``(m0, m1)``, each ``(..., 5)``: ``m0 = <f(x)>`` and ``m1 = <f(x) cos(phi)>``
-    over a revolution, for ``f`` in ``(x^2, |x|, x |x|, x, sgn x)``; ``a >= 0``.
-    Exact (no quadrature), with finite gradients everywhere.
+    Returns ``(..., 4, 5)`` (``[k, f]``). Exact (no quadrature), finite gradients
+    everywhere. Averages weighted by odd powers of ``sin(phi)`` vanish (``x`` is even
+    in ``phi``) and ``sin^2 = 1 - cos^2``, so these are all the averages the loads need.
     """
     a, b = jnp.broadcast_arrays(jnp.asarray(a, dtype=float), jnp.asarray(b, dtype=float))
     # x > 0 for phi < phi_c, where a cos(phi_c) + b = 0; phi_c = pi (0) if x never changes
@@ -72,12 +80,29 @@ def basis_averages(a, b):
     def signed(j, k):
         return (2.0 * g_c[j][k] - g_pi[j][k]) / jnp.pi
 
-    def stack(k):
-        return jnp.stack(
-            [unsigned(2, k), signed(1, k), signed(2, k), unsigned(1, k), signed(0, k)], -1
-        )
+    rows = [
+        jnp.stack([unsigned(2, k), signed(1, k), signed(2, k), unsigned(1, k), signed(0, k)], -1)
+        for k in range(4)
+    ]
+    return jnp.stack(rows, -2)
 
-    return stack(0), stack(1)
+
+def _weighted_polynomial_averages(moments, z0, zc, zs):
+    """``<f z^m w>`` for ``z = z0 + zc cos + zs sin``, ``m = 0..2`` and the weights
+    ``w = (1, cos, sin)``, from ``moments[..., k, f] = <f cos^k>``. Returns
+    ``(..., 3 [m], 3 [w], 5 [f])``."""
+    a0, a1, a2, a3 = (moments[..., k, :] for k in range(4))
+    z0, zc, zs = (x[..., None] for x in (z0, zc, zs))
+    s2_0, s2_1 = a0 - a2, a1 - a3  # <f sin^2>, <f sin^2 cos>
+    zero = jnp.zeros_like(a0)
+    m0 = [a0, a1, zero]
+    m1 = [z0 * a0 + zc * a1, z0 * a1 + zc * a2, zs * s2_0]
+    m2 = [
+        z0 * z0 * a0 + 2 * z0 * zc * a1 + zc * zc * a2 + zs * zs * s2_0,
+        z0 * z0 * a1 + 2 * z0 * zc * a2 + zc * zc * a3 + zs * zs * s2_1,
+        2 * z0 * zs * s2_0 + 2 * zc * zs * s2_1,
+    ]
+    return jnp.stack([jnp.stack(m, -2) for m in (m0, m1, m2)], -3)
 
 
 class DiskLoads(eqx.Module):
@@ -87,7 +112,9 @@ class DiskLoads(eqx.Module):
     moment: Float[Array, "3"]
 
 
-def averaged_loads(elements, airfoil, speed_inplane, upflow, omega, air_density) -> DiskLoads:
+def averaged_loads(
+    elements, airfoil, speed_inplane, upflow, omega, air_density, transverse_rate=None
+) -> DiskLoads:
     """Exact revolution average of the blade-element loads.
 
     Args:
@@ -97,19 +124,37 @@ def averaged_loads(elements, airfoil, speed_inplane, upflow, omega, air_density)
         upflow: ``V sin(alpha)``, air velocity through the disk from below (m/s).
         omega: spin rate about +b3 (rad/s; negative for clockwise).
         air_density: kg/m^3.
+        transverse_rate: optional ``(w1, w2)``, the disk's angular velocity about d1 and d2
+            (rad/s; a precessing disk turns about an in-plane axis). It adds
+            ``-(w x p) . d3`` to each element's upflow, a sinusoid in its phase: the
+            aerodynamic damping of precession and nutation. Its small in-plane effect
+            through the elements' height above the CG plane is neglected.
     """
     p, t = elements.position, elements.chord_dir
     n = jnp.stack([-t[..., 1], t[..., 0], jnp.zeros_like(t[..., 0])], -1)  # d3 x t
     p_t = jnp.sum(p * t, -1)
     p_n = jnp.sum(p * n, -1)
     p_z = p[..., 2]
-    m0, m1 = basis_averages(speed_inplane + 0.0 * p_n, -omega * p_n)
-    normal, inplane = section_load_coefficients(airfoil, upflow, elements.twist)
+    moments = basis_moments(speed_inplane + 0.0 * p_n, -omega * p_n)
+    if transverse_rate is None:
+        zc = zs = jnp.zeros_like(p_n)
+    else:
+        w1, w2 = transverse_rate[0], transverse_rate[1]
+        zc, zs = -(p_n * w1 - p_t * w2), -(p_n * w2 + p_t * w1)
+    averages = _weighted_polynomial_averages(moments, upflow + 0.0 * p_n, zc, zs)
+    normal, inplane = section_load_polynomial(airfoil, elements.twist)
     scale = 0.5 * air_density * elements.chord * elements.width
-    lz0, lz1 = scale * jnp.sum(normal * m0, -1), scale * jnp.sum(normal * m1, -1)
-    lt0, lt1 = scale * jnp.sum(inplane * m0, -1), scale * jnp.sum(inplane * m1, -1)
-    force = jnp.stack([jnp.sum(lt1), jnp.zeros(()), jnp.sum(lz0)])
-    moment = jnp.stack([jnp.sum(lz1 * p_n), jnp.sum(-lz1 * p_t + p_z * lt1), jnp.sum(-p_n * lt0)])
+    # <l w> for w = (1, cos, sin): sum over the V_z power m and the basis f.
+    l_z = scale[..., None] * jnp.einsum("m...f,...mwf->...w", normal, averages)
+    l_t = scale[..., None] * jnp.einsum("m...f,...mwf->...w", inplane, averages)
+    force = jnp.stack([jnp.sum(l_t[..., 1]), jnp.sum(l_t[..., 2]), jnp.sum(l_z[..., 0])])
+    moment = jnp.stack(
+        [
+            jnp.sum(p_n * l_z[..., 1] + p_t * l_z[..., 2] - p_z * l_t[..., 2]),
+            jnp.sum(p_n * l_z[..., 2] - p_t * l_z[..., 1] + p_z * l_t[..., 1]),
+            jnp.sum(-p_n * l_t[..., 0]),
+        ]
+    )
     return DiskLoads(force=force, moment=moment)
 
 
@@ -150,19 +195,31 @@ def averaged_coefficients(design, chi, alpha, n_per_blade: int = 16) -> Coeffici
     return coefficients_from_loads(loads, 0.5 * ref.area, ref.radius, design.handedness)
 
 
-def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths):
+def azimuth_sweep(
+    elements,
+    airfoil,
+    speed_inplane,
+    upflow,
+    omega,
+    air_density,
+    azimuths,
+    transverse_rate=(0.0, 0.0),
+):
     """Instantaneous loads per blade as the body turns through ``azimuths`` (rad).
 
     The body is rotated by each azimuth about d3 (from its planform orientation, b1 =
-    d1); returns `DiskLoads` with arrays ``(n_azimuth, n_blades, 3)`` in the disk frame.
+    d1), spinning at ``omega`` about d3 and ``transverse_rate`` about (d1, d2); returns
+    `DiskLoads` with arrays ``(n_azimuth, n_blades, 3)`` in the disk frame.
     """
     vel_d = jnp.stack([speed_inplane, 0.0 * speed_inplane, -upflow])
-    omega_b = jnp.stack([0.0 * omega, 0.0 * omega, omega])
+    omega_d = jnp.stack([transverse_rate[0] + 0.0 * omega, transverse_rate[1] + 0.0 * omega, omega])
 
     def at(psi):
         c, s = jnp.cos(psi), jnp.sin(psi)
         body_to_disk = jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        loads = element_loads(elements, airfoil, body_to_disk.T @ vel_d, omega_b, air_density)
+        loads = element_loads(
+            elements, airfoil, body_to_disk.T @ vel_d, body_to_disk.T @ omega_d, air_density
+        )
         per_blade = lambda x: jnp.sum(x, axis=1) @ body_to_disk.T  # noqa: E731
         return per_blade(loads.force), per_blade(loads.moment)
 
@@ -171,13 +228,22 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
 
 
 def revolution_average_by_quadrature(
-    elements, airfoil, speed_inplane, upflow, omega, air_density, n_azimuth: int = 720
+    elements,
+    airfoil,
+    speed_inplane,
+    upflow,
+    omega,
+    air_density,
+    transverse_rate=(0.0, 0.0),
+    n_azimuth: int = 720,
 ) -> DiskLoads:
     """Brute-force revolution average: instantaneous loads at ``n_azimuth`` equally spaced
     body azimuths (periodic trapezoid rule). An independent check of `averaged_loads`;
     it converges as ``n_azimuth^-2`` because of the ``|V_n|`` kinks."""
     azimuths = 2.0 * jnp.pi * jnp.arange(n_azimuth) / n_azimuth
-    sweep = azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths)
+    sweep = azimuth_sweep(
+        elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths, transverse_rate
+    )
     return DiskLoads(
         force=jnp.mean(jnp.sum(sweep.force, 1), 0), moment=jnp.mean(jnp.sum(sweep.moment, 1), 0)
     )

@@ -14,7 +14,7 @@ from boomerang_jax import theory as th
 from boomerang_jax.units import DEGREE
 
 
-def test_basis_averages_equal_dense_numerical_averages():
+def test_basis_moments_equal_dense_numerical_averages():
     phi = (np.arange(200_000) + 0.5) / 200_000 * np.pi  # midpoint rule on [0, pi]
     cases = [
         (1.0, 0.3),
@@ -29,18 +29,27 @@ def test_basis_averages_equal_dense_numerical_averages():
     for a, b in cases:
         x = a * np.cos(phi) + b
         funcs = [x**2, np.abs(x), x * np.abs(x), x, np.sign(x)]
-        m0, m1 = av.basis_averages(a, b)
-        np.testing.assert_allclose(m0, [f.mean() for f in funcs], atol=2e-5)
-        np.testing.assert_allclose(m1, [(f * np.cos(phi)).mean() for f in funcs], atol=2e-5)
+        moments = av.basis_moments(a, b)
+        for k in range(4):
+            expected = [(f * np.cos(phi) ** k).mean() for f in funcs]
+            np.testing.assert_allclose(moments[k], expected, atol=2e-5)
 
 
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade"])
 def test_exact_average_equals_brute_force_quadrature(name):
+    """With a transverse (precession) rate the elements are put in the CG plane: the
+    average neglects the rate's small in-plane effect through their height above it."""
     design = bj.load_design(name)
     elements = design.elements(6)
-    for speed, upflow, omega in [(25.0, 1.5, 80.0), (25.0, -2.0, 20.0), (10.0, 0.0, 300.0)]:
+    in_plane = eqx.tree_at(lambda e: e.position, elements, elements.position.at[..., 2].set(0.0))
+    cases = [
+        (elements, 25.0, 1.5, 80.0, (0.0, 0.0)),
+        (in_plane, 25.0, -2.0, 20.0, (3.0, -5.0)),
+        (in_plane, 10.0, 0.0, 300.0, (-8.0, 2.0)),
+    ]
+    for elements, speed, upflow, omega, transverse in cases:
         omega = omega * design.handedness
-        args = (elements, design.airfoil, speed, upflow, omega, 1.225)
+        args = (elements, design.airfoil, speed, upflow, omega, 1.225, jnp.array(transverse))
         exact = av.averaged_loads(*args)
         brute = av.revolution_average_by_quadrature(*args, n_azimuth=4000)
         for e, b in [(exact.force, brute.force), (exact.moment, brute.moment)]:

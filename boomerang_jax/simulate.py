@@ -1,0 +1,324 @@
+"""BET-6DOF flight simulation in diffrax: time-accurate and spin-averaged.
+
+Time-accurate model. State: CG position and velocity (earth), body-to-earth unit
+quaternion, body angular velocity. The loads are the instantaneous blade-element loads
+(`boomerang_jax.aero`) in the air velocity relative to each element (translation,
+rotation and wind); gravity acts at the CG; Euler's equations use the full inertia
+tensor about the CG (Table II's ``I11 != I22``). It resolves the spin, so a flight takes
+thousands of steps. The quaternion is renormalised inside the vector field and a drift
+term ``-(|q|^2 - 1) q`` keeps the integrated one on the unit sphere.
+
+Spin-averaged model. State: CG position and velocity, spin axis ``d3`` (earth, unit),
+spin rate about it, and the blade azimuth psi (only for output). The loads are the exact
+revolution averages of the same blade-element loads (`boomerang_jax.averaging`); the
+attitude follows the gyroscopic equations of Sec. III with ``H = I33 omega d3``:
+``d omega / dt = M . d3 / I33`` and ``d d3 / dt = (M - (M . d3) d3) / (I33 omega)``
+(Eqn 14's precession, the nutation averaged away). Tens to hundreds of steps per flight.
+
+Both use Tsit5 (an explicit 5th-order Runge-Kutta pair with an embedded error
+estimate: the problems are smooth and non-stiff, and diffrax recommends it as the
+default) with a PID step-size controller. Ground contact and the optional catch are
+continuous `diffrax.Event`s located by an optimistix Newton root finder, so the event
+time, and everything measured at it, is differentiable (without the root finder the
+event-time gradient would silently be zero).
+"""
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+from jaxtyping import Array, Float
+
+from . import rotations
+from .aero import element_loads
+from .averaging import averaged_loads
+from .throw import RigidBodyState
+from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
+from .validation import DesignError
+
+MODELS = ("time-accurate", "averaged")
+
+
+class SimulationOptions(eqx.Module):
+    """How to simulate a flight.
+
+    Solver settings are static; ``air_density``, ``gravity`` and ``catch_point`` are
+    differentiable leaves. ``catch``: stop at the first entry into the sphere of
+    ``catch_radius`` about ``catch_point`` after ``catch_arm_time`` (the outbound leg);
+    the ground event is armed after ``ground_arm_time`` (a release from ground level).
+    The spin-averaged model also stops when the spin falls below ``min_spin`` (rad/s):
+    the gyroscopic approximation needs spin much faster than the precession.
+    ``adjoint``: "checkpointed" (reverse mode, every step stored: the default
+    checkpoints of a recomputed adaptive solve gave wrong gradients in this project's
+    prototype, see DESIGN.md) or "forward" (forward mode, for a few parameters).
+    """
+
+    model: str = eqx.field(static=True, default="time-accurate")
+    n_per_blade: int = eqx.field(static=True, default=6)
+    rtol: float = eqx.field(static=True, default=1e-6)
+    atol: float = eqx.field(static=True, default=1e-6)
+    max_steps: int | None = eqx.field(static=True, default=None)  # 40000 / 2000 by model
+    t_max: float = eqx.field(static=True, default=20.0)
+    n_save: int = eqx.field(static=True, default=4001)
+    abs_eps: float = eqx.field(static=True, default=0.05)
+    catch: bool = eqx.field(static=True, default=False)
+    catch_radius: float = eqx.field(static=True, default=1.0)
+    catch_arm_time: float = eqx.field(static=True, default=1.0)
+    ground_arm_time: float = eqx.field(static=True, default=0.05)
+    min_spin: float = eqx.field(static=True, default=5.0)
+    launch_revolutions: int = eqx.field(static=True, default=2)
+    adjoint: str = eqx.field(static=True, default="checkpointed")
+    air_density: Float[Array, ""] = eqx.field(
+        converter=lambda x: jnp.asarray(x, dtype=float), default=SEA_LEVEL_AIR_DENSITY
+    )
+    gravity: Float[Array, ""] = eqx.field(
+        converter=lambda x: jnp.asarray(x, dtype=float), default=STANDARD_GRAVITY
+    )
+    catch_point: Float[Array, "3"] = eqx.field(
+        converter=lambda x: jnp.asarray(x, dtype=float), default=(0.0, 0.0, 1.3)
+    )
+
+    def __check_init__(self):
+        if self.model not in MODELS:
+            raise DesignError(f"model = {self.model!r}; allowed: {', '.join(MODELS)}")
+        if self.adjoint not in ("checkpointed", "forward"):
+            raise DesignError(f"adjoint = {self.adjoint!r}; allowed: 'checkpointed', 'forward'")
+        for name in ("rtol", "atol", "t_max", "catch_radius"):
+            if not getattr(self, name) > 0:
+                raise DesignError(f"{name} = {getattr(self, name)!r} must be > 0")
+        if self.n_save < 3 or self.n_per_blade < 1 or (self.max_steps or 1) < 1:
+            raise DesignError("n_save >= 3, n_per_blade >= 1 and max_steps >= 1 are required")
+
+    @property
+    def steps_limit(self) -> int:
+        """``max_steps``, or its default for the model."""
+        if self.max_steps is not None:
+            return self.max_steps
+        return 40000 if self.model == "time-accurate" else 2000
+
+    @property
+    def event_names(self) -> tuple[str, ...]:
+        """The terminating events, in the order of the solution's event mask."""
+        names = ("ground",) + (("catch",) if self.catch else ())
+        return names + (("spin lost",) if self.model == "averaged" else ())
+
+
+class FlightParameters(eqx.Module):
+    """Everything the vector fields need, precomputed once per flight."""
+
+    elements: object
+    airfoil: object
+    mass: Float[Array, ""]
+    inertia: Float[Array, "3 3"]
+    inertia_inv: Float[Array, "3 3"]
+    wind: object
+    air_density: Float[Array, ""]
+    gravity: Float[Array, ""]
+    abs_eps: float = eqx.field(static=True)
+    # Optional extra moment about the CG, earth frame: ``f(t, state) -> (3,)`` N m (tests
+    # apply a gravity-top torque with it).
+    external_moment: object = eqx.field(static=True, default=None)
+
+
+def flight_parameters(design, throw, options) -> FlightParameters:
+    props = design.mass_properties()
+    return FlightParameters(
+        elements=design.elements(options.n_per_blade),
+        airfoil=design.airfoil,
+        mass=props.mass,
+        inertia=props.inertia,
+        inertia_inv=jnp.linalg.inv(props.inertia),
+        wind=throw.wind,
+        air_density=options.air_density,
+        gravity=options.gravity,
+        abs_eps=options.abs_eps,
+    )
+
+
+def _gravity(p):
+    return jnp.stack([0.0 * p.gravity, 0.0 * p.gravity, -p.gravity])
+
+
+def rigid_body_field(t, y: RigidBodyState, p: FlightParameters) -> RigidBodyState:
+    """Time-accurate 6DOF vector field."""
+    q = y.quaternion / jnp.linalg.norm(y.quaternion)
+    body_to_earth = rotations.quat_to_matrix(q)
+    air_velocity_b = body_to_earth.T @ (y.velocity - p.wind.at(y.position[2]))
+    loads = element_loads(p.elements, p.airfoil, air_velocity_b, y.omega, p.air_density, p.abs_eps)
+    force_b, moment_b = loads.total()
+    if p.external_moment is not None:
+        moment_b = moment_b + body_to_earth.T @ p.external_moment(t, y)
+    omega_dot = p.inertia_inv @ (moment_b - jnp.cross(y.omega, p.inertia @ y.omega))
+    drift = jnp.dot(y.quaternion, y.quaternion) - 1.0
+    return RigidBodyState(
+        position=y.velocity,
+        velocity=body_to_earth @ force_b / p.mass + _gravity(p),
+        quaternion=rotations.quat_derivative(q, y.omega) - drift * y.quaternion,
+        omega=omega_dot,
+    )
+
+
+class GyroState(eqx.Module):
+    """State of the spin-averaged model (earth frame, SI)."""
+
+    position: Float[Array, "3"]
+    velocity: Float[Array, "3"]
+    axis: Float[Array, "3"]  # spin axis b3, unit
+    spin: Float[Array, ""]  # rate about the axis, rad/s (negative: clockwise)
+    azimuth: Float[Array, ""]  # Euler psi, for output only
+
+
+def disk_frame(axis, air_velocity):
+    """Unit spin axis ``d3``, in-plane flight direction ``d1``, ``d2 = d3 x d1``, the
+    in-plane air speed and the upflow ``-v . d3`` (see `boomerang_jax.averaging`)."""
+    d3 = axis / jnp.linalg.norm(axis)
+    upflow = -jnp.dot(air_velocity, d3)
+    in_plane = air_velocity + upflow * d3
+    speed = jnp.sqrt(jnp.dot(in_plane, in_plane) + 1e-18)
+    d1 = in_plane / speed
+    return d1, jnp.cross(d3, d1), d3, speed, upflow
+
+
+def _precession_rate(d3, d3_dot):
+    """phi_dot of the node from the spin axis and its rate (0 when theta = 0)."""
+    sin2 = d3[0] ** 2 + d3[1] ** 2
+    regular = sin2 > 1e-12
+    return jnp.where(
+        regular, (d3[0] * d3_dot[1] - d3[1] * d3_dot[0]) / jnp.where(regular, sin2, 1.0), 0.0
+    )
+
+
+def gyroscope_field(t, y: GyroState, p: FlightParameters) -> GyroState:
+    """Spin-averaged vector field (Sec. III gyroscope driven by revolution-averaged BET).
+
+    A precessing disk turns about an in-plane axis at ``w = d3 x d(d3)/dt``, and that
+    rate changes the loads (aerodynamic damping of the precession). ``w`` and the
+    precession are found together: with ``M_perp(w) ~ M_perp(0) + J w`` (J by forward-mode
+    autodiff), ``w = S M_perp(w) / (I33 omega)`` (``S`` turns d1 into d2) is a 2x2 linear
+    solve.
+    """
+    d1, d2, d3, speed, upflow = disk_frame(y.axis, y.velocity - p.wind.at(y.position[2]))
+    spin_inertia = p.inertia[2, 2]
+
+    def loads(rate):
+        return averaged_loads(
+            p.elements, p.airfoil, speed, upflow, y.spin, p.air_density, transverse_rate=rate
+        )
+
+    moment_0, linear = jax.linearize(lambda rate: loads(rate).moment[:2], jnp.zeros(2))
+    jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(2))
+    turn = jnp.array([[0.0, -1.0], [1.0, 0.0]])
+    rate = jnp.linalg.solve(spin_inertia * y.spin * jnp.eye(2) - turn @ jacobian, turn @ moment_0)
+    averaged = loads(rate)
+    frame = jnp.stack([d1, d2, d3], axis=1)
+    force, moment = frame @ averaged.force, frame @ averaged.moment
+    axial = jnp.dot(moment, d3)
+    axis_dot = (moment - axial * d3) / (spin_inertia * y.spin)
+    axis_dot = axis_dot - (jnp.dot(y.axis, y.axis) - 1.0) * y.axis
+    phi_dot = _precession_rate(d3, axis_dot)
+    return GyroState(
+        position=y.velocity,
+        velocity=force / p.mass + _gravity(p),
+        axis=axis_dot,
+        spin=axial / spin_inertia,
+        azimuth=y.spin - phi_dot * d3[2],
+    )
+
+
+def initial_state(throw, model: str):
+    """The model's state at release."""
+    release = throw.release_state()
+    if model == "time-accurate":
+        return release
+    body_to_earth = rotations.quat_to_matrix(release.quaternion)
+    _, _, psi = rotations.euler_from_matrix(body_to_earth.T)
+    return GyroState(
+        position=release.position,
+        velocity=release.velocity,
+        axis=body_to_earth[:, 2],
+        spin=release.omega[2],
+        azimuth=psi,
+    )
+
+
+def _events(options):
+    def ground(t, y, args, **kwargs):
+        return jnp.where(t > options.ground_arm_time, y.position[2], 1.0)
+
+    def catch(t, y, args, **kwargs):
+        gap = jnp.linalg.norm(y.position - options.catch_point) - options.catch_radius
+        return jnp.where(t > options.catch_arm_time, gap, 1.0)
+
+    def spin_lost(t, y, args, **kwargs):
+        return jnp.abs(y.spin) - options.min_spin
+
+    conditions = {"ground": ground, "catch": catch, "spin lost": spin_lost}
+    return dfx.Event(
+        tuple(conditions[name] for name in options.event_names),
+        root_finder=optx.Newton(rtol=1e-10, atol=1e-10),
+    )
+
+
+class Solution(eqx.Module):
+    """Raw solver output: states on the save grid (``inf`` after the flight ends), the
+    states over the first revolutions (for the launch curvature) and at the end."""
+
+    grid_times: Float[Array, " n"]
+    grid_states: object
+    launch_times: Float[Array, " m"]
+    launch_states: object
+    end_time: Float[Array, ""]
+    end_state: object
+    event_mask: object
+    result: object
+    steps: Float[Array, ""]
+
+
+def solve(
+    design, throw, options: SimulationOptions, params: FlightParameters | None = None
+) -> Solution:
+    """Integrate one flight of ``design`` thrown as ``throw`` (no validation, traceable)."""
+    if params is None:
+        params = flight_parameters(design, throw, options)
+    field = rigid_body_field if options.model == "time-accurate" else gyroscope_field
+    y0 = initial_state(throw, options.model)
+    grid = jnp.linspace(0.0, options.t_max, options.n_save)
+    period = 2.0 * jnp.pi / throw.spin
+    n_launch = 48 * options.launch_revolutions
+    launch = period * options.launch_revolutions * jnp.arange(n_launch) / n_launch
+    saveat = dfx.SaveAt(
+        subs=[dfx.SubSaveAt(ts=grid), dfx.SubSaveAt(ts=launch), dfx.SubSaveAt(t1=True)]
+    )
+    if options.adjoint == "forward":
+        adjoint = dfx.ForwardMode()
+    else:
+        adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.steps_limit)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(field),
+        dfx.Tsit5(),
+        t0=0.0,
+        t1=options.t_max,
+        dt0=1e-3 if options.model == "averaged" else 1e-4,
+        y0=y0,
+        args=params,
+        saveat=saveat,
+        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol),
+        event=_events(options),
+        max_steps=options.steps_limit,
+        adjoint=adjoint,
+        throw=False,
+    )
+    (grid_ts, launch_ts, end_ts) = sol.ts
+    (grid_ys, launch_ys, end_ys) = sol.ys
+    return Solution(
+        grid_times=grid_ts,
+        grid_states=grid_ys,
+        launch_times=launch_ts,
+        launch_states=launch_ys,
+        end_time=end_ts[-1],
+        end_state=jax.tree_util.tree_map(lambda x: x[-1], end_ys),
+        event_mask=sol.event_mask,
+        result=sol.result,
+        steps=sol.stats["num_steps"],
+    )

@@ -1,0 +1,352 @@
+"""The BET-6DOF simulator: closed-form limits, conservation, the paper's throw, gradients."""
+
+import dataclasses
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import boomerang_jax as bj
+from boomerang_jax import rotations, theory
+from boomerang_jax import simulate as sim
+from boomerang_jax.averaging import averaged_loads
+from boomerang_jax.throw import Throw, horizontal_wind, paper_throw
+from boomerang_jax.trajectory import simulate
+from boomerang_jax.units import DEGREE
+
+TIGHT = dict(rtol=1e-10, atol=1e-10)
+
+
+@pytest.fixture(scope="module")
+def paper(vassberg):
+    return vassberg, paper_throw(vassberg)
+
+
+@pytest.fixture(scope="module")
+def paper_flights(paper):
+    design, throw = paper
+    return {
+        model: simulate(design, throw, sim.SimulationOptions(model=model, launch_revolutions=1))
+        for model in sim.MODELS
+    }
+
+
+def test_drag_free_projectile_matches_the_closed_form(vassberg):
+    """Air density 0: the CG flies the vacuum parabola and lands at 2 v_z / g."""
+    throw = Throw(
+        speed=20.0, spin=60.0, elevation=40 * DEGREE, aim=30 * DEGREE, inclination=70 * DEGREE
+    )
+    for model in sim.MODELS:
+        flight = simulate(
+            vassberg, throw, sim.SimulationOptions(model=model, air_density=0.0, **TIGHT)
+        )
+        v0 = throw.release_state().velocity
+        g = sim.STANDARD_GRAVITY
+        t_land = 2 * v0[2] / g
+        np.testing.assert_allclose(flight.flight_time, t_land, rtol=1e-9)
+        np.testing.assert_allclose(flight.landing_point[:2], v0[:2] * t_land, rtol=1e-9)
+        np.testing.assert_allclose(flight.max_height, v0[2] ** 2 / (2 * g), rtol=1e-6)
+        t = flight.times[flight.valid]
+        expected = v0 * t[:, None] + 0.5 * jnp.array([0.0, 0.0, -g]) * t[:, None] ** 2
+        np.testing.assert_allclose(flight.position[flight.valid], expected, atol=1e-9)
+        assert flight.status_name() == "landed"
+
+
+def test_torque_free_body_conserves_energy_and_angular_momentum(vassberg):
+    """No air, no torque: the V (products of inertia from geometry, so it nutates)
+    conserves its rotational energy and earth-frame angular momentum."""
+    design = eqx.tree_at(lambda d: d.mass_override, vassberg, None)
+    throw = Throw(speed=20.0, spin=80.0, elevation=30 * DEGREE, inclination=75 * DEGREE)
+    options = sim.SimulationOptions(air_density=0.0, t_max=3.0, **TIGHT)
+    params = sim.flight_parameters(design, throw, options)
+    solution = sim.solve(design, throw, options, params)
+    ok = jnp.isfinite(solution.grid_times)
+    states = jax.tree_util.tree_map(lambda x: x[ok], solution.grid_states)
+    inertia = params.inertia
+    omega = states.omega
+    assert float(jnp.max(jnp.abs(omega[:, :2]))) > 0.5  # it really nutates
+    energy = 0.5 * jnp.einsum("ni,ij,nj->n", omega, inertia, omega)
+    matrices = jax.vmap(lambda q: rotations.quat_to_matrix(q / jnp.linalg.norm(q)))(
+        states.quaternion
+    )
+    momentum = jnp.einsum("nij,jk,nk->ni", matrices, inertia, omega)
+    np.testing.assert_allclose(energy, energy[0], rtol=1e-8)
+    np.testing.assert_allclose(
+        momentum, momentum[0] + 0 * momentum, atol=1e-8 * float(jnp.linalg.norm(momentum[0]))
+    )
+    np.testing.assert_allclose(jnp.linalg.norm(states.quaternion, axis=-1), 1.0, atol=1e-9)
+
+
+def test_symmetric_top_precesses_at_eqn_13(idealised):
+    """A disk (I33 = m R^2/2 = 2 I11) under the moment M_n = k sin(theta) about the node
+    (a gravity-top torque, k i3 x b3), started in steady precession, keeps theta and
+    precesses at Eqn 13's phi_dot (Eqn 14 is its phi_dot << psi_dot limit)."""
+    m, radius = 0.3, 0.3
+    disk = bj.MassProperties(
+        mass=m, cg=jnp.zeros(3), inertia=jnp.diag(jnp.array([0.25, 0.25, 0.5]) * m * radius**2)
+    )
+    design = eqx.tree_at(lambda d: d.mass_override, idealised, disk, is_leaf=lambda x: x is None)
+    theta, psi_dot, k = 1.2, 80.0, 4.0
+    phi_dot = theory.precession_rate(k * jnp.sin(theta), theta, m, radius, psi_dot)
+    assert 0.02 < phi_dot / psi_dot < 0.1  # large enough that Eqns 13 and 14 differ
+    np.testing.assert_allclose(
+        phi_dot,
+        theory.precession_rate_gyroscopic(k * jnp.sin(theta), theta, 0.5 * m * radius**2, psi_dot),
+        rtol=0.05,
+    )
+    throw = Throw(speed=1.0, spin=1.0, elevation=10 * DEGREE, release_height=5.0)
+    options = sim.SimulationOptions(air_density=0.0, gravity=0.0, t_max=2.0, **TIGHT)
+
+    def top_torque(t, y):
+        b3 = rotations.quat_to_matrix(y.quaternion / jnp.linalg.norm(y.quaternion))[:, 2]
+        return k * jnp.cross(jnp.array([0.0, 0.0, 1.0]), b3)
+
+    params = dataclasses.replace(
+        sim.flight_parameters(design, throw, options), external_moment=top_torque
+    )
+    q0 = rotations.quat_from_euler(0.0, theta, 0.0)
+    w0 = rotations.body_rates_from_euler_rates(theta, 0.0, phi_dot, 0.0, psi_dot)
+    y0 = sim.RigidBodyState(jnp.array([0.0, 0.0, 5.0]), jnp.zeros(3), q0, w0)
+    ts = jnp.linspace(0.0, 2.0, 201)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(sim.rigid_body_field), dfx.Tsit5(), 0.0, 2.0, 1e-4, y0, args=params,
+        saveat=dfx.SaveAt(ts=ts), max_steps=100000,
+        stepsize_controller=dfx.PIDController(rtol=1e-10, atol=1e-10),
+    )  # fmt: skip
+    euler = jax.vmap(rotations.euler_from_quat)(sol.ys.quaternion)
+    np.testing.assert_allclose(euler[:, 1], theta, atol=1e-7)
+    np.testing.assert_allclose(jnp.unwrap(euler[:, 0]), phi_dot * ts, atol=1e-6)
+
+
+def _eqn60_curvature(design, throw, options):
+    """Time-accurate launch curvature and, at the same states, the Eqn 60 balance
+    L_h = m V_h^2 / R of the revolution-averaged force (its horizontal, sideways part)."""
+    params = sim.flight_parameters(design, throw, options)
+    states = sim.solve(design, throw, options, params).launch_states
+
+    def eqn60(state):
+        body_to_earth = rotations.quat_to_matrix(
+            state.quaternion / jnp.linalg.norm(state.quaternion)
+        )
+        d1, d2, d3, speed, upflow = sim.disk_frame(
+            body_to_earth[:, 2], state.velocity - throw.wind.velocity
+        )
+        omega = body_to_earth @ state.omega
+        transverse = jnp.stack([jnp.dot(omega, d1), jnp.dot(omega, d2)])
+        loads = averaged_loads(
+            params.elements,
+            params.airfoil,
+            speed,
+            upflow,
+            jnp.dot(omega, d3),
+            params.air_density,
+            transverse,
+        )
+        force = jnp.stack([d1, d2, d3], axis=1) @ loads.force
+        v = state.velocity[:2]
+        sideways = (v[0] * force[1] - v[1] * force[0]) / jnp.linalg.norm(v)
+        return sideways / (params.mass * jnp.dot(v, v))
+
+    return simulate(design, throw, options).launch_curvature, jnp.mean(jax.vmap(eqn60)(states))
+
+
+def test_fig42_throw_curves_left_into_the_wind_at_the_eqn_60_rate(paper, paper_flights):
+    """Over its first revolution the time-accurate ground track turns at the lift /
+    centripetal balance of Eqn 60 computed from the revolution-averaged force at the same
+    states. In the paper's crosswind the launch curvature is small (the air meets the disk
+    from above: alpha = -4.5 deg) and grows fast, so the check is to 2% of the Eqn 63
+    curvature there, and to 2% relative for the same throw in calm air."""
+    design, throw = paper
+    flight = paper_flights["time-accurate"]
+    assert flight.status_name() == "landed"
+    # Aimed along +Y, wind toward +X: the right-hander's left is -X, into the wind. (The
+    # crosswind first drifts it a few mm downwind.)
+    one_second = jnp.nanargmin(jnp.abs(flight.times - 1.0))
+    assert flight.position[one_second, 0] < -1.0 and flight.launch_curvature > 0
+    options = sim.SimulationOptions(launch_revolutions=1)
+    measured, balance = _eqn60_curvature(design, throw, options)
+    props, ref = design.mass_properties(), design.reference_quantities()
+    rp = theory.flight_path_radius(
+        props.mass, throw.inclination, design.airfoil.cl0, ref.area, 1.225
+    )
+    assert abs(measured - balance) < 0.02 / rp
+    calm = eqx.tree_at(lambda t: t.wind, throw, bj.throw.calm())
+    measured, balance = _eqn60_curvature(design, calm, options)
+    np.testing.assert_allclose(measured, balance, rtol=0.02)
+
+
+def test_chi_grows_and_the_track_tightens(paper_flights):
+    """Eqn 19: with drag, chi rises during the flight; Eqn 67: the path radius falls."""
+    for flight in paper_flights.values():
+        chi = flight.chi[flight.valid]
+        assert chi[-1] > chi[0] and jnp.max(chi) > 1.1 * chi[0]
+        t, ok = flight.times, flight.valid
+        v = flight.velocity[ok][:, :2]
+        heading = jnp.unwrap(jnp.arctan2(v[:, 1], v[:, 0]))
+        arc = jnp.cumsum(jnp.linalg.norm(v, axis=-1)) * (t[1] - t[0])
+        n = heading.shape[0]
+        first = (heading[n // 3] - heading[0]) / (arc[n // 3] - arc[0])
+        last = (heading[-1] - heading[2 * n // 3]) / (arc[-1] - arc[2 * n // 3])
+        assert last > first > 0  # turning left, ever tighter
+
+
+def test_averaged_model_agrees_with_time_accurate_on_the_paper_throw(paper_flights):
+    """Stated tolerances (README): flight time and max height within 2%, max distance
+    within 20%, landing points within 25% of the distance out. The gap in distance is
+    the two-bladed V's wobble: a planar body nutates at twice the spin in space, where a
+    two-bladed rotor's loads pulse (2 per rev), so the time-accurate flight carries a
+    resonant wobble that the revolution average cannot."""
+    ta, av = paper_flights["time-accurate"], paper_flights["averaged"]
+    np.testing.assert_allclose(av.flight_time, ta.flight_time, rtol=0.02)
+    np.testing.assert_allclose(av.max_height, ta.max_height, rtol=0.02)
+    np.testing.assert_allclose(av.max_distance, ta.max_distance, rtol=0.20)
+    gap = jnp.linalg.norm(av.landing_point - ta.landing_point)
+    assert gap < 0.25 * ta.max_distance
+    assert av.steps * 20 < ta.steps
+
+
+OUTPUTS = ["flight_time", "max_height", "max_distance", "closest_approach"]
+
+
+def _outcomes(options):
+    @eqx.filter_jit
+    def outcomes(design, throw):
+        flight = simulate(design, throw, options)
+        return jnp.concatenate(
+            [jnp.stack([getattr(flight, n) for n in OUTPUTS]), flight.landing_point[:2]]
+        )
+
+    return outcomes
+
+
+def _check_gradients(outcomes, design, throw, leaves, rtol):
+    jacobian = eqx.filter_jit(jax.jacrev(outcomes, argnums=(0, 1)))(design, throw)
+    for get in leaves:
+        base = float(get((design, throw)))
+        h = 1e-5 * abs(base)  # larger steps can move an extremum to the next save point
+        # float64, not weakly typed: the same compiled function serves every evaluation
+        up = outcomes(*eqx.tree_at(get, (design, throw), jnp.asarray(base + h, dtype=float)))
+        down = outcomes(*eqx.tree_at(get, (design, throw), jnp.asarray(base - h, dtype=float)))
+        fd = (up - down) / (2 * h)
+        ad = get(jacobian)
+        scale = jnp.max(jnp.abs(fd))
+        np.testing.assert_allclose(ad, fd, rtol=rtol, atol=rtol * float(scale))
+
+
+GRADIENT_LEAVES = [
+    lambda x: x[0].airfoil.cl0,
+    lambda x: x[0].mass_override.mass,
+    lambda x: x[0].airfoil.cl_alpha,
+    lambda x: x[1].spin,
+    lambda x: x[1].speed,
+    lambda x: x[1].inclination,
+    lambda x: x[1].elevation,
+]
+
+
+@pytest.mark.parametrize("model", sim.MODELS)
+def test_outcome_gradients_match_finite_differences(paper, model):
+    """Landing point, flight time, max height, closest approach: reverse mode (every step
+    checkpointed) against central differences, at rtol 1e-10 (1e-3 relative)."""
+    design, throw = paper
+    _check_gradients(
+        _outcomes(sim.SimulationOptions(model=model, **TIGHT)), design, throw, GRADIENT_LEAVES, 1e-3
+    )
+
+
+def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
+    options = sim.SimulationOptions(model="averaged")
+    speeds = jnp.array([18.0, 25.0, 32.0])
+    inclinations = jnp.array([60.0, 72.0, 85.0]) * DEGREE
+    elevations = jnp.array([5.0, 15.0, 30.0]) * DEGREE
+    grid = [x.ravel() for x in jnp.meshgrid(speeds, inclinations, elevations)]
+
+    def objective(design, speed, inclination, elevation):
+        throw = Throw(
+            speed=speed, spin=0.85 * speed / 0.3048, inclination=inclination, elevation=elevation,
+            wind=horizontal_wind(2.0, 0.3),
+        )  # fmt: skip
+        flight = simulate(design, throw, options)
+        return (
+            flight.flight_time + flight.max_height + flight.closest_approach + flight.max_distance
+        )
+
+    grads = eqx.filter_jit(jax.vmap(jax.grad(objective, argnums=(0, 1, 2, 3)), (None, 0, 0, 0)))(
+        vassberg, *grid
+    )
+    assert all(bool(jnp.all(jnp.isfinite(g))) for g in jax.tree_util.tree_leaves(grads))
+
+
+@pytest.mark.parametrize("model", sim.MODELS)
+def test_vmap_over_throws_equals_a_loop(vassberg, model):
+    options = sim.SimulationOptions(model=model, t_max=1.5, rtol=1e-9, atol=1e-9)
+    speeds = jnp.array([18.0, 24.0, 30.0])
+    aims = jnp.array([0.0, 1.0, 2.0])
+
+    def flight(speed, aim):
+        return simulate(vassberg, Throw(speed=speed, spin=80.0, elevation=0.3, aim=aim), options)
+
+    batch = jax.vmap(flight)(speeds, aims)
+    for i in range(3):
+        single = flight(speeds[i], aims[i])
+        # Batched and single solves round differently, so adaptive steps differ slightly:
+        # equal to well within the solver tolerance.
+        for name in ["flight_time", "max_height", "max_distance", "launch_curvature"]:
+            np.testing.assert_allclose(getattr(batch, name)[i], getattr(single, name), rtol=1e-6)
+        np.testing.assert_allclose(batch.position[i], single.position, atol=1e-5, equal_nan=True)
+
+
+def test_failed_solve_is_reported(paper):
+    design, throw = paper
+    flight = simulate(design, throw, sim.SimulationOptions(max_steps=50))
+    assert flight.status_name() == "max steps reached" and not bool(flight.succeeded)
+    short = simulate(design, throw, sim.SimulationOptions(t_max=0.5))
+    assert short.status_name() == "airborne at t_max" and bool(
+        jnp.all(jnp.isnan(short.landing_point))
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        (dict(speed=0.0, spin=80.0), r"throw.speed = 0 m/s is outside \(0, 100\) m/s"),
+        (dict(speed=float("nan"), spin=80.0), "throw.speed = nan is not a finite number"),
+        (dict(speed=20.0, spin=80.0, release_height=-1.0), r"throw.release_height = -1 m"),
+        (dict(speed=20.0, spin=80.0, elevation=-0.1), "a throw into the ground"),
+        (dict(speed=20.0, spin=80.0, inclination=0.3, elevation=0.5), "cannot contain a velocity"),
+    ],
+)
+def test_bad_throws_raise_one_clear_error(kwargs, message):
+    with pytest.raises(bj.DesignError, match=message):
+        Throw(**kwargs)
+
+
+def test_throw_and_design_handedness_must_match(vassberg):
+    with pytest.raises(bj.DesignError, match="throw it with its own hand"):
+        simulate(vassberg, Throw(speed=20.0, spin=80.0, elevation=0.2, handedness=-1))
+
+
+def test_release_state_geometry():
+    """The release attitude: disk contains the velocity, b3 at theta_0 from vertical and
+    to the thrower's left (right-handed), spin about +b3; mirrored for a left-hander."""
+    for hand in (1, -1):
+        throw = Throw(
+            speed=20.0,
+            spin=80.0,
+            inclination=72 * DEGREE,
+            elevation=25 * DEGREE,
+            aim=0.4,
+            handedness=hand,
+        )
+        state = throw.release_state()
+        b3 = rotations.quat_to_matrix(state.quaternion)[:, 2]
+        v = state.velocity
+        np.testing.assert_allclose(jnp.dot(b3, v), 0.0, atol=1e-12)
+        np.testing.assert_allclose(jnp.arccos(b3[2]), 72 * DEGREE, rtol=1e-12)
+        left = jnp.array([-jnp.sin(0.4), jnp.cos(0.4), 0.0])
+        assert hand * jnp.dot(b3, left) > 0
+        np.testing.assert_allclose(state.omega, [0, 0, hand * 80.0])
+        np.testing.assert_allclose(jnp.linalg.norm(v), 20.0)
