@@ -38,8 +38,6 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-N_BASIS = 5  # V_n^2, |V_n|, V_n |V_n|, V_n, sgn V_n
-
 
 def smooth_abs(x, eps: float):
     """``|x|``, or ``sqrt(x^2 + eps^2)`` when ``eps > 0`` (smooth through 0)."""
@@ -90,16 +88,24 @@ def section_load_polynomial(airfoil, twist):
     return normal, inplane
 
 
-def section_load_coefficients(airfoil, v_z, twist):
-    """`section_load_polynomial` evaluated at upflow ``v_z`` (m/s): ``(normal, inplane)``,
-    each ``(..., 5)``, on `load_basis`."""
-    normal, inplane = section_load_polynomial(airfoil, twist)
-    powers = jnp.stack([jnp.ones_like(v_z), v_z, v_z * v_z])
+def sectional_loads(airfoil, v_n, v_z, twist, eps: float = 0.0):
+    """Normal (+b3) and in-plane (toward the leading edge) loads per unit span, divided by
+    ``rho c / 2``, at onset ``V_n`` and upflow ``V_z`` (m/s); ``twist`` in rad.
 
-    def evaluate(p):
-        return jnp.einsum("m...,m...f->...f", powers, p)
-
-    return evaluate(normal), evaluate(inplane)
+    The same numbers as `section_load_polynomial` on `load_basis` (smoothed alike), in
+    direct form: this is the time-accurate model's hot path.
+    """
+    cl0, cd0, k = airfoil.cl0, airfoil.cd0, airfoil.cd_alpha2
+    cla = airfoil.cl_alpha + cd0
+    a = smooth_abs(v_n, eps)
+    upflow = v_z + twist * v_n
+    normal = cl0 * v_n * v_n + cla * a * upflow
+    inplane = (
+        cl0 * v_n * upflow
+        - cd0 * v_n * a
+        - k * (v_z * v_z * smooth_sign(v_n, eps) + (2 * v_z + twist * v_n) * twist * a)
+    )
+    return normal, inplane
 
 
 class ElementLoads(eqx.Module):
@@ -129,10 +135,50 @@ def element_loads(
     p = elements.position
     v = vel_b + jnp.cross(omega_b, p)
     v_n = jnp.sum(v * elements.chord_dir, axis=-1)
-    normal, inplane = section_load_coefficients(airfoil, -v[..., 2], elements.twist)
-    basis = load_basis(v_n, abs_eps)
+    normal, inplane = sectional_loads(airfoil, v_n, -v[..., 2], elements.twist, abs_eps)
     scale = 0.5 * air_density * elements.chord * elements.width
-    l_z = scale * jnp.sum(normal * basis, axis=-1)
-    l_t = scale * jnp.sum(inplane * basis, axis=-1)
-    force = l_z[..., None] * jnp.array([0.0, 0.0, 1.0]) + l_t[..., None] * elements.chord_dir
+    force = (scale * normal)[..., None] * jnp.array([0.0, 0.0, 1.0]) + (scale * inplane)[
+        ..., None
+    ] * elements.chord_dir
     return ElementLoads(force=force, moment=jnp.cross(p, force))
+
+
+class LoadMatrices(eqx.Module):
+    """`element_loads` summed over a rigid set of elements, as two constant matrices.
+
+    ``onset @ [vel_b, omega_b]`` gives every element's ``(V_n, V_z)`` (using
+    ``(omega x p) . t = omega . (p x t)``), and ``assembly @ [l_t, l_z]`` the body force
+    and moment (``p x (l t) = l (p x t)``). Built once per flight; the time-accurate
+    vector field then costs two small matrix products plus the sectional formulas.
+    """
+
+    onset: Float[Array, "2 n 6"]
+    assembly: Float[Array, "6 2 n"]
+    scale: Float[Array, " n"]  # c * width / 2 (times air density at use)
+    twist: Float[Array, " n"]
+
+
+def load_matrices(elements) -> LoadMatrices:
+    p = elements.position.reshape(-1, 3)
+    t = elements.chord_dir.reshape(-1, 3)
+    z = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0]), p.shape)
+    p_cross_t, p_cross_z = jnp.cross(p, t), jnp.cross(p, z)
+    onset = jnp.stack([jnp.concatenate([t, p_cross_t], -1), -jnp.concatenate([z, p_cross_z], -1)])
+    assembly = jnp.stack(
+        [jnp.concatenate([t, p_cross_t], -1).T, jnp.concatenate([z, p_cross_z], -1).T], 1
+    )
+    return LoadMatrices(
+        onset=onset,
+        assembly=assembly,
+        scale=0.5 * (elements.chord * elements.width).reshape(-1),
+        twist=elements.twist.reshape(-1),
+    )
+
+
+def total_loads(matrices: LoadMatrices, airfoil, vel_b, omega_b, air_density, abs_eps: float):
+    """Body force and moment about the CG (N, N m): the sum of `element_loads`."""
+    v_n, v_z = matrices.onset @ jnp.concatenate([vel_b, omega_b])
+    normal, inplane = sectional_loads(airfoil, v_n, v_z, matrices.twist, abs_eps)
+    scale = air_density * matrices.scale
+    loads = jnp.einsum("ijn,jn->i", matrices.assembly, jnp.stack([inplane, normal]) * scale)
+    return loads[:3], loads[3:]

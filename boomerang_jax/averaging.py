@@ -34,19 +34,30 @@ from .aero import element_loads, section_load_polynomial
 _TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
 
 
-def _antiderivatives(phi, a, b):
-    """``G[j][k](phi) = int_0^phi (a cos + b)^j cos^k``, j = 0..2, k = 0..3."""
+def _cosine_power_integrals(phi):
+    """``int_0^phi cos^n``, n = 0..5."""
     s, c = jnp.sin(phi), jnp.cos(phi)
-    p = [  # int_0^phi cos^n, n = 0..5
+    sin2 = 2.0 * s * c
+    sin4 = 2.0 * sin2 * (c * c - s * s)
+    return [
         phi,
         s,
         0.5 * (phi + s * c),
         s - s**3 / 3.0,
-        0.375 * phi + 0.25 * jnp.sin(2 * phi) + jnp.sin(4 * phi) / 32.0,
+        0.375 * phi + 0.25 * sin2 + sin4 / 32.0,
         s - 2.0 * s**3 / 3.0 + s**5 / 5.0,
     ]
+
+
+# The same integrals over a half revolution, [0, pi].
+_HALF_TURN = [jnp.pi, 0.0, 0.5 * jnp.pi, 0.0, 0.375 * jnp.pi, 0.0]
+
+
+def _antiderivatives(p, a, b):
+    """``G[j][k] = int (a cos + b)^j cos^k``, j = 0..2, k = 0..3, from the cosine-power
+    integrals ``p`` (`_cosine_power_integrals` or `_HALF_TURN`)."""
     return [
-        [p[k] for k in range(4)],
+        [p[k] + 0.0 * a for k in range(4)],
         [a * p[k + 1] + b * p[k] for k in range(4)],
         [a * a * p[k + 2] + 2 * a * b * p[k + 1] + b * b * p[k] for k in range(4)],
     ]
@@ -71,8 +82,8 @@ def basis_moments(a, b):
         jnp.arccos(jnp.where(crossing, ratio, 0.0)),
         jnp.where(ratio >= 0.0, 0.0, jnp.pi),
     )
-    g_c = _antiderivatives(phi_c, a, b)
-    g_pi = _antiderivatives(jnp.pi + 0.0 * a, a, b)
+    g_c = _antiderivatives(_cosine_power_integrals(phi_c), a, b)
+    g_pi = _antiderivatives(_HALF_TURN, a, b)
 
     def unsigned(j, k):
         return g_pi[j][k] / jnp.pi
@@ -87,29 +98,110 @@ def basis_moments(a, b):
     return jnp.stack(rows, -2)
 
 
-def _weighted_polynomial_averages(moments, z0, zc, zs):
-    """``<f z^m w>`` for ``z = z0 + zc cos + zs sin``, ``m = 0..2`` and the weights
-    ``w = (1, cos, sin)``, from ``moments[..., k, f] = <f cos^k>``. Returns
-    ``(..., 3 [m], 3 [w], 5 [f])``."""
-    a0, a1, a2, a3 = (moments[..., k, :] for k in range(4))
-    z0, zc, zs = (x[..., None] for x in (z0, zc, zs))
-    s2_0, s2_1 = a0 - a2, a1 - a3  # <f sin^2>, <f sin^2 cos>
-    zero = jnp.zeros_like(a0)
-    m0 = [a0, a1, zero]
-    m1 = [z0 * a0 + zc * a1, z0 * a1 + zc * a2, zs * s2_0]
-    m2 = [
-        z0 * z0 * a0 + 2 * z0 * zc * a1 + zc * zc * a2 + zs * zs * s2_0,
-        z0 * z0 * a1 + 2 * z0 * zc * a2 + zc * zc * a3 + zs * zs * s2_1,
-        2 * z0 * zs * s2_0 + 2 * zc * zs * s2_1,
-    ]
-    return jnp.stack([jnp.stack(m, -2) for m in (m0, m1, m2)], -3)
-
-
 class DiskLoads(eqx.Module):
     """Revolution-averaged force (N) and moment about the CG (N m), disk frame."""
 
     force: Float[Array, "3"]
     moment: Float[Array, "3"]
+
+
+class DiskGeometry(eqx.Module):
+    """Per-element constants of the revolution average (built once per flight): each
+    element's position along its chord ``p_t``, normal to it in the plane ``p_n``
+    (``d3 x t``) and out of the plane ``p_z``; ``c width / 2``; the sectional load
+    polynomials (`boomerang_jax.aero.section_load_polynomial`)."""
+
+    p_t: Float[Array, " n"]
+    p_n: Float[Array, " n"]
+    p_z: Float[Array, " n"]
+    scale: Float[Array, " n"]
+    normal: Float[Array, "3 n 5"]
+    inplane: Float[Array, "3 n 5"]
+
+
+def disk_geometry(elements, airfoil) -> DiskGeometry:
+    p, t = elements.position.reshape(-1, 3), elements.chord_dir.reshape(-1, 3)
+    n = jnp.stack([-t[:, 1], t[:, 0], jnp.zeros_like(t[:, 0])], -1)  # d3 x t
+    normal, inplane = section_load_polynomial(airfoil, elements.twist.reshape(-1))
+    return DiskGeometry(
+        p_t=jnp.sum(p * t, -1),
+        p_n=jnp.sum(p * n, -1),
+        p_z=p[:, 2],
+        scale=0.5 * (elements.chord * elements.width).reshape(-1),
+        normal=normal,
+        inplane=inplane,
+    )
+
+
+def element_moments(geometry: DiskGeometry, speed_inplane, omega):
+    """The rate-free, costly part of the revolution average, per element.
+
+    With ``V_n = A cos(phi) + B`` (``A`` the in-plane speed, ``B = omega (d3 x p) . t =
+    -omega p_n``), `basis_moments` ``<f cos^k>`` contracted with the sectional load
+    polynomials: ``C[n, l, m, k] = sum_f P_l[m, n, f] <f cos^k>_n`` for the normal
+    (``l = 0``) and in-plane (``l = 1``) loads, the ``V_z^m`` coefficient, ``k = 0..3``.
+    """
+    moments = basis_moments(speed_inplane + 0.0 * geometry.p_n, -omega * geometry.p_n)
+    polynomials = jnp.stack([geometry.normal, geometry.inplane])  # (l, m, n, f)
+    return jnp.einsum("lmnf,nkf->nlmk", polynomials, moments)
+
+
+def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, transverse_rate=None):
+    """The revolution-averaged loads from `element_moments`, for an upflow (m/s) and an
+    optional transverse rate ``(w1, w2)`` (rad/s) of the disk (see `averaged_loads`).
+
+    The element's upflow is ``z = z0 + zc cos(phi) + zs sin(phi)``; averages weighted by
+    odd powers of ``sin`` vanish and ``sin^2 = 1 - cos^2``, so ``<l w>`` for the weights
+    ``w = (1, cos, sin)`` are short sums of the ``C[.., m, k]``.
+    """
+    g = geometry
+    if transverse_rate is None:
+        zc = zs = jnp.zeros_like(g.p_n)
+    else:
+        w1, w2 = transverse_rate[0], transverse_rate[1]
+        zc, zs = -(g.p_n * w1 - g.p_t * w2), -(g.p_n * w2 + g.p_t * w1)
+    z0 = upflow
+    c = moments  # (n, l, m, k)
+    zc_, zs_ = zc[:, None], zs[:, None]
+
+    def term(m, k):
+        return c[:, :, m, k]
+
+    mean = (
+        term(0, 0)
+        + z0 * term(1, 0)
+        + zc_ * term(1, 1)
+        + z0 * z0 * term(2, 0)
+        + 2 * z0 * zc_ * term(2, 1)
+        + zc_ * zc_ * term(2, 2)
+        + zs_ * zs_ * (term(2, 0) - term(2, 2))
+    )
+    cosine = (
+        term(0, 1)
+        + z0 * term(1, 1)
+        + zc_ * term(1, 2)
+        + z0 * z0 * term(2, 1)
+        + 2 * z0 * zc_ * term(2, 2)
+        + zc_ * zc_ * term(2, 3)
+        + zs_ * zs_ * (term(2, 1) - term(2, 3))
+    )
+    sine = zs_ * (
+        term(1, 0)
+        - term(1, 2)
+        + 2 * z0 * (term(2, 0) - term(2, 2))
+        + 2 * zc_ * (term(2, 1) - term(2, 3))
+    )
+    scale = air_density * g.scale[:, None]
+    mean, cosine, sine = scale * mean, scale * cosine, scale * sine  # (n, l): l = normal, in-plane
+    force = jnp.stack([jnp.sum(cosine[:, 1]), jnp.sum(sine[:, 1]), jnp.sum(mean[:, 0])])
+    moment = jnp.stack(
+        [
+            jnp.sum(g.p_n * cosine[:, 0] + g.p_t * sine[:, 0] - g.p_z * sine[:, 1]),
+            jnp.sum(g.p_n * sine[:, 0] - g.p_t * cosine[:, 0] + g.p_z * cosine[:, 1]),
+            jnp.sum(-g.p_n * mean[:, 1]),
+        ]
+    )
+    return DiskLoads(force=force, moment=moment)
 
 
 def averaged_loads(
@@ -130,32 +222,9 @@ def averaged_loads(
             aerodynamic damping of precession and nutation. Its small in-plane effect
             through the elements' height above the CG plane is neglected.
     """
-    p, t = elements.position, elements.chord_dir
-    n = jnp.stack([-t[..., 1], t[..., 0], jnp.zeros_like(t[..., 0])], -1)  # d3 x t
-    p_t = jnp.sum(p * t, -1)
-    p_n = jnp.sum(p * n, -1)
-    p_z = p[..., 2]
-    moments = basis_moments(speed_inplane + 0.0 * p_n, -omega * p_n)
-    if transverse_rate is None:
-        zc = zs = jnp.zeros_like(p_n)
-    else:
-        w1, w2 = transverse_rate[0], transverse_rate[1]
-        zc, zs = -(p_n * w1 - p_t * w2), -(p_n * w2 + p_t * w1)
-    averages = _weighted_polynomial_averages(moments, upflow + 0.0 * p_n, zc, zs)
-    normal, inplane = section_load_polynomial(airfoil, elements.twist)
-    scale = 0.5 * air_density * elements.chord * elements.width
-    # <l w> for w = (1, cos, sin): sum over the V_z power m and the basis f.
-    l_z = scale[..., None] * jnp.einsum("m...f,...mwf->...w", normal, averages)
-    l_t = scale[..., None] * jnp.einsum("m...f,...mwf->...w", inplane, averages)
-    force = jnp.stack([jnp.sum(l_t[..., 1]), jnp.sum(l_t[..., 2]), jnp.sum(l_z[..., 0])])
-    moment = jnp.stack(
-        [
-            jnp.sum(p_n * l_z[..., 1] + p_t * l_z[..., 2] - p_z * l_t[..., 2]),
-            jnp.sum(p_n * l_z[..., 2] - p_t * l_z[..., 1] + p_z * l_t[..., 1]),
-            jnp.sum(-p_n * l_t[..., 0]),
-        ]
-    )
-    return DiskLoads(force=force, moment=moment)
+    geometry = disk_geometry(elements, airfoil)
+    moments = element_moments(geometry, speed_inplane, omega)
+    return loads_from_moments(geometry, moments, upflow, air_density, transverse_rate)
 
 
 class Coefficients(eqx.Module):

@@ -1,6 +1,7 @@
 """The ``boomerang`` command line.
 
 ``boomerang theory``: a design's mass properties and the paper's Sec. VII-VIII numbers.
+``boomerang simulate``: one flight, time-accurate or spin-averaged.
 Bad input prints one line naming the field and the allowed range, and exits with 2.
 """
 
@@ -69,6 +70,92 @@ def _theory(args) -> int:
     return 0
 
 
+def _simulate(args) -> int:
+    from .design_io import load_design
+    from .simulate import SimulationOptions
+    from .throw import Throw, horizontal_wind
+    from .trajectory import simulate
+    from .units import DEGREE, INCH, MPH
+    from .validation import DesignError
+
+    design = load_design(args.design, args.coefficient_set)
+    speed = args.speed_mph * MPH
+    if args.chi is not None and args.spin_rad_s is not None:
+        raise DesignError("give --spin-rad-s or --chi, not both")
+    if args.chi is not None:
+        spin = args.chi * speed / float(design.reference_quantities().radius)
+    else:
+        spin = 88.0 if args.spin_rad_s is None else args.spin_rad_s
+    throw = Throw(
+        speed=speed,
+        spin=spin,
+        inclination=args.inclination_deg * DEGREE,
+        elevation=args.elevation_deg * DEGREE,
+        aim=args.aim_deg * DEGREE,
+        release_height=args.release_height_m,
+        wind=horizontal_wind(args.wind_mph * MPH, args.wind_toward_deg * DEGREE),
+        handedness=design.handedness,
+    )
+    options = SimulationOptions(model=args.model, rtol=args.rtol, atol=args.rtol, t_max=args.t_max)
+    flight = simulate(design, throw, options)
+
+    def number(x):
+        x = float(x)
+        return x if x == x else None  # NaN -> null
+
+    result = {
+        "design": design.name,
+        "model": args.model,
+        "flight_time_s": number(flight.flight_time),
+        "landing_point_m": [number(x) for x in flight.landing_point],
+        "end_point_m": [number(x) for x in flight.end_position],
+        "max_distance_m": number(flight.max_distance),
+        "max_height_m": number(flight.max_height),
+        "closest_approach_m": number(flight.closest_approach),
+        "catch_height_m": number(flight.catch_height),
+        "catch_error_m": number(flight.catch_error),
+        "launch_curvature_radius_m": number(flight.launch_curvature_radius),
+        "steps": int(flight.steps),
+        "solver_result": flight.status_name(),
+        "succeeded": bool(flight.succeeded),
+        "spin_rad_s": float(spin),
+        "chi_0": float(spin * design.reference_quantities().radius / speed),
+    }
+    if args.plot:
+        from .plotting import plot_flight
+
+        plot_flight({args.model: flight}, args.plot, design=design, throw=throw)
+        result["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        rows = [
+            ("design, model", f"{design.name}, {args.model}"),
+            ("solver", f"{result['solver_result']} after {result['steps']} steps"),
+            ("flight time", f"{result['flight_time_s']:.3f} s"),
+            ("end point", "(" + ", ".join(f"{x:.2f}" for x in flight.end_position) + ") m"),
+            (
+                "max distance out",
+                f"{result['max_distance_m']:.2f} m = {result['max_distance_m'] / INCH:.0f} in",
+            ),
+            (
+                "max height",
+                f"{result['max_height_m']:.2f} m = {result['max_height_m'] / INCH:.0f} in",
+            ),
+            (
+                "closest approach on return",
+                f"{result['closest_approach_m']:.2f} m at height {result['catch_height_m']:.2f} m",
+            ),
+            ("launch path radius", f"{result['launch_curvature_radius_m']:.1f} m"),
+        ]
+        width = max(len(k) for k, _ in rows)
+        for k, v in rows:
+            print(f"{k:<{width}}  {v}")
+        if args.plot:
+            print(f"{'plot':<{width}}  {args.plot}")
+    return 0 if flight.succeeded else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="boomerang", description="Boomerang flight dynamics (blade elements, in JAX)."
@@ -83,6 +170,28 @@ def build_parser() -> argparse.ArgumentParser:
     theory.add_argument("--chi", type=float, default=1.0, help="tip-speed ratio omega R / V")
     theory.add_argument("--json", action="store_true", help="print one JSON object (SI)")
     theory.set_defaults(run=_theory)
+
+    sim = commands.add_parser(
+        "simulate", help="one BET-6DOF flight (defaults: the paper's Fig. 42 throw)"
+    )
+    sim.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
+    sim.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
+    sim.add_argument("--speed-mph", type=float, default=60.0, help="release speed (mph)")
+    spin = sim.add_mutually_exclusive_group()
+    spin.add_argument("--spin-rad-s", type=float, default=None, help="spin rate (default 88)")
+    spin.add_argument("--chi", type=float, default=None, help="tip-speed ratio instead of spin")
+    sim.add_argument("--inclination-deg", type=float, default=75.0, help="theta_0 (deg)")
+    sim.add_argument("--elevation-deg", type=float, default=30.0, help="velocity elevation")
+    sim.add_argument("--aim-deg", type=float, default=90.0, help="azimuth from +X toward +Y")
+    sim.add_argument("--wind-mph", type=float, default=5.0, help="wind speed (mph)")
+    sim.add_argument("--wind-toward-deg", type=float, default=0.0, help="wind blows toward")
+    sim.add_argument("--release-height-m", type=float, default=0.0, help="CG height at release")
+    sim.add_argument("--model", choices=["time-accurate", "averaged"], default="time-accurate")
+    sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
+    sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
+    sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
+    sim.add_argument("--plot", default=None, help="write a PNG of the flight here")
+    sim.set_defaults(run=_simulate)
     return parser
 
 

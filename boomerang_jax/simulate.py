@@ -17,7 +17,7 @@ attitude follows the gyroscopic equations of Sec. III with ``H = I33 omega d3``:
 
 Both use Tsit5 (an explicit 5th-order Runge-Kutta pair with an embedded error
 estimate: the problems are smooth and non-stiff, and diffrax recommends it as the
-default) with a PID step-size controller. Ground contact and the optional catch are
+default) with an adaptive (integral) step-size controller. Ground contact and the optional catch are
 continuous `diffrax.Event`s located by an optimistix Newton root finder, so the event
 time, and everything measured at it, is differentiable (without the root finder the
 event-time gradient would silently be zero).
@@ -31,8 +31,8 @@ import optimistix as optx
 from jaxtyping import Array, Float
 
 from . import rotations
-from .aero import element_loads
-from .averaging import averaged_loads
+from .aero import load_matrices, total_loads
+from .averaging import disk_geometry, element_moments, loads_from_moments
 from .throw import RigidBodyState
 from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
 from .validation import DesignError
@@ -49,9 +49,12 @@ class SimulationOptions(eqx.Module):
     the ground event is armed after ``ground_arm_time`` (a release from ground level).
     The spin-averaged model also stops when the spin falls below ``min_spin`` (rad/s):
     the gyroscopic approximation needs spin much faster than the precession.
-    ``adjoint``: "checkpointed" (reverse mode, every step stored: the default
-    checkpoints of a recomputed adaptive solve gave wrong gradients in this project's
-    prototype, see DESIGN.md) or "forward" (forward mode, for a few parameters).
+    ``adjoint``: "checkpointed" (reverse mode storing ``checkpoints`` steps, by default
+    every step up to ``max_steps``) or "forward" (forward mode, for a few parameters).
+    Fewer checkpoints than steps makes diffrax recompute stretches of the adaptive solve,
+    and the recomputation need not retrace the same steps: with 4096 checkpoints and
+    ~14000 steps the landing-point gradient was 0.4% off its finite difference, as
+    DESIGN.md warned (tests/test_simulate.py runs with every step stored).
     """
 
     model: str = eqx.field(static=True, default="time-accurate")
@@ -60,7 +63,7 @@ class SimulationOptions(eqx.Module):
     atol: float = eqx.field(static=True, default=1e-6)
     max_steps: int | None = eqx.field(static=True, default=None)  # 40000 / 2000 by model
     t_max: float = eqx.field(static=True, default=20.0)
-    n_save: int = eqx.field(static=True, default=4001)
+    n_save: int | None = eqx.field(static=True, default=None)  # 4001 / 401 by model
     abs_eps: float = eqx.field(static=True, default=0.05)
     catch: bool = eqx.field(static=True, default=False)
     catch_radius: float = eqx.field(static=True, default=1.0)
@@ -69,6 +72,7 @@ class SimulationOptions(eqx.Module):
     min_spin: float = eqx.field(static=True, default=5.0)
     launch_revolutions: int = eqx.field(static=True, default=2)
     adjoint: str = eqx.field(static=True, default="checkpointed")
+    checkpoints: int | None = eqx.field(static=True, default=None)  # every step
     air_density: Float[Array, ""] = eqx.field(
         converter=lambda x: jnp.asarray(x, dtype=float), default=SEA_LEVEL_AIR_DENSITY
     )
@@ -87,7 +91,7 @@ class SimulationOptions(eqx.Module):
         for name in ("rtol", "atol", "t_max", "catch_radius"):
             if not getattr(self, name) > 0:
                 raise DesignError(f"{name} = {getattr(self, name)!r} must be > 0")
-        if self.n_save < 3 or self.n_per_blade < 1 or (self.max_steps or 1) < 1:
+        if (self.n_save or 3) < 3 or self.n_per_blade < 1 or (self.max_steps or 1) < 1:
             raise DesignError("n_save >= 3, n_per_blade >= 1 and max_steps >= 1 are required")
 
     @property
@@ -96,6 +100,19 @@ class SimulationOptions(eqx.Module):
         if self.max_steps is not None:
             return self.max_steps
         return 40000 if self.model == "time-accurate" else 2000
+
+    @property
+    def save_count(self) -> int:
+        """``n_save``, or its default for the model: the time-accurate grid resolves the
+        spin's wobble (5 ms at the default ``t_max``), the averaged one its slow path."""
+        if self.n_save is not None:
+            return self.n_save
+        return 4001 if self.model == "time-accurate" else 401
+
+    @property
+    def checkpoint_count(self) -> int:
+        """``checkpoints``, or its default for the model."""
+        return self.steps_limit if self.checkpoints is None else self.checkpoints
 
     @property
     def event_names(self) -> tuple[str, ...]:
@@ -108,6 +125,8 @@ class FlightParameters(eqx.Module):
     """Everything the vector fields need, precomputed once per flight."""
 
     elements: object
+    load_matrices: object
+    disk_geometry: object
     airfoil: object
     mass: Float[Array, ""]
     inertia: Float[Array, "3 3"]
@@ -123,8 +142,11 @@ class FlightParameters(eqx.Module):
 
 def flight_parameters(design, throw, options) -> FlightParameters:
     props = design.mass_properties()
+    elements = design.elements(options.n_per_blade)
     return FlightParameters(
-        elements=design.elements(options.n_per_blade),
+        elements=elements,
+        load_matrices=load_matrices(elements),
+        disk_geometry=disk_geometry(elements, design.airfoil),
         airfoil=design.airfoil,
         mass=props.mass,
         inertia=props.inertia,
@@ -145,8 +167,9 @@ def rigid_body_field(t, y: RigidBodyState, p: FlightParameters) -> RigidBodyStat
     q = y.quaternion / jnp.linalg.norm(y.quaternion)
     body_to_earth = rotations.quat_to_matrix(q)
     air_velocity_b = body_to_earth.T @ (y.velocity - p.wind.at(y.position[2]))
-    loads = element_loads(p.elements, p.airfoil, air_velocity_b, y.omega, p.air_density, p.abs_eps)
-    force_b, moment_b = loads.total()
+    force_b, moment_b = total_loads(
+        p.load_matrices, p.airfoil, air_velocity_b, y.omega, p.air_density, p.abs_eps
+    )
     if p.external_moment is not None:
         moment_b = moment_b + body_to_earth.T @ p.external_moment(t, y)
     omega_dot = p.inertia_inv @ (moment_b - jnp.cross(y.omega, p.inertia @ y.omega))
@@ -200,11 +223,10 @@ def gyroscope_field(t, y: GyroState, p: FlightParameters) -> GyroState:
     """
     d1, d2, d3, speed, upflow = disk_frame(y.axis, y.velocity - p.wind.at(y.position[2]))
     spin_inertia = p.inertia[2, 2]
+    moments = element_moments(p.disk_geometry, speed, y.spin)  # the costly, rate-free part
 
     def loads(rate):
-        return averaged_loads(
-            p.elements, p.airfoil, speed, upflow, y.spin, p.air_density, transverse_rate=rate
-        )
+        return loads_from_moments(p.disk_geometry, moments, upflow, p.air_density, rate)
 
     moment_0, linear = jax.linearize(lambda rate: loads(rate).moment[:2], jnp.zeros(2))
     jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(2))
@@ -283,17 +305,19 @@ def solve(
         params = flight_parameters(design, throw, options)
     field = rigid_body_field if options.model == "time-accurate" else gyroscope_field
     y0 = initial_state(throw, options.model)
-    grid = jnp.linspace(0.0, options.t_max, options.n_save)
+    grid = jnp.linspace(0.0, options.t_max, options.save_count)
     period = 2.0 * jnp.pi / throw.spin
-    n_launch = 48 * options.launch_revolutions
-    launch = period * options.launch_revolutions * jnp.arange(n_launch) / n_launch
+    per_revolution = 48 if options.model == "time-accurate" else 8  # averaged: smooth
+    n_launch = per_revolution * options.launch_revolutions
+    # Midpoints of equal intervals over whole revolutions: the mean over the window.
+    launch = period * options.launch_revolutions * (jnp.arange(n_launch) + 0.5) / n_launch
     saveat = dfx.SaveAt(
         subs=[dfx.SubSaveAt(ts=grid), dfx.SubSaveAt(ts=launch), dfx.SubSaveAt(t1=True)]
     )
     if options.adjoint == "forward":
         adjoint = dfx.ForwardMode()
     else:
-        adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.steps_limit)
+        adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
     sol = dfx.diffeqsolve(
         dfx.ODETerm(field),
         dfx.Tsit5(),
@@ -303,6 +327,8 @@ def solve(
         y0=y0,
         args=params,
         saveat=saveat,
+        # The plain I controller: a PI controller (pcoeff 0.3, icoeff 0.4) took 13% fewer
+        # steps but its finite differences strayed 0.4% from the gradients.
         stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol),
         event=_events(options),
         max_steps=options.steps_limit,

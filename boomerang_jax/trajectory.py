@@ -120,6 +120,22 @@ def _ground_track_curvature(velocity, acceleration):
     return (vx * ay - vy * ax) / (vx * vx + vy * vy) ** 1.5
 
 
+def _grid_derivative(values, times):
+    """d values / dt on the uniform save grid: central differences inside the flight,
+    one-sided at its ends (``times`` is inf after the end)."""
+    valid = jnp.isfinite(times)
+    dt = times[1] - times[0]
+    forward = (jnp.roll(values, -1) - values) / dt
+    backward = (values - jnp.roll(values, 1)) / dt
+    has_next = jnp.roll(valid, -1).at[-1].set(False)
+    has_previous = jnp.roll(valid, 1).at[0].set(False)
+    return jnp.where(
+        has_next & has_previous,
+        0.5 * (forward + backward),
+        jnp.where(has_previous, backward, forward),
+    )
+
+
 def _model_series(solution: sim.Solution, params, model: str):
     """Quaternion, spin axis, body spin rate, precession rate on the grid; launch
     accelerations."""
@@ -140,8 +156,8 @@ def _model_series(solution: sim.Solution, params, model: str):
         euler = jnp.stack([phi, theta, states.azimuth], -1)
         quaternion = jax.vmap(rotations.quat_from_euler)(phi, theta, states.azimuth)
         matrices = jax.vmap(rotations.quat_to_matrix)(quaternion)
-        derivative = jax.vmap(lambda y: sim.gyroscope_field(0.0, y, params))(states)
-        precession = jax.vmap(sim._precession_rate)(axis, derivative.axis)
+        # The slow model's node moves smoothly: difference it on the save grid.
+        precession = _grid_derivative(jnp.unwrap(phi), solution.grid_times)
         spin = states.spin
         field = sim.gyroscope_field
     launch_acceleration = jax.vmap(lambda y: field(0.0, y, params).velocity)(solution.launch_states)
@@ -169,19 +185,22 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
     end = solution.end_state.position
     distance = _safe_norm(position[:, :2])  # 0 at release: keep its gradient finite
     end_distance = _safe_norm(end[:2])
-    max_distance, k_far, _ = _refined_extremum(distance, valid, maximise=True)
-    max_distance = jnp.maximum(max_distance, end_distance)
+    grid_far, k_far, _ = _refined_extremum(distance, valid, maximise=True)
+    max_distance = jnp.maximum(grid_far, end_distance)
     max_height, _, _ = _refined_extremum(position[:, 2], valid, maximise=True)
     max_height = jnp.maximum(max_height, end[2])
-    returning = valid & (jnp.arange(valid.shape[0]) >= k_far)
+    # The return leg starts at the farthest point; if that is the end (it never came
+    # back), the return leg is the end point alone.
+    returning = valid & (jnp.arange(valid.shape[0]) >= k_far) & (end_distance < grid_far)
     closest, k_close, offset = _refined_extremum(distance, returning, maximise=False)
     catch_height = _interpolate(position[:, 2], k_close, offset)
-    closest_is_end = end_distance < closest
+    closest_is_end = ~jnp.any(returning) | (end_distance < closest)
     closest = jnp.where(closest_is_end, end_distance, closest)
     catch_height = jnp.where(closest_is_end, end[2], catch_height)
     gap = jnp.linalg.norm(position - options.catch_point, axis=-1)
-    catch_error, _, _ = _refined_extremum(gap, returning, maximise=False)
-    catch_error = jnp.minimum(catch_error, jnp.linalg.norm(end - options.catch_point))
+    grid_error, _, _ = _refined_extremum(gap, returning, maximise=False)
+    end_error = jnp.linalg.norm(end - options.catch_point)
+    catch_error = jnp.where(jnp.any(returning), jnp.minimum(grid_error, end_error), end_error)
 
     curvature = jnp.mean(_ground_track_curvature(solution.launch_states.velocity, launch_acc))
 

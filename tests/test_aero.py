@@ -125,3 +125,31 @@ def test_loads_and_gradients_finite_where_v_n_crosses_zero(vassberg):
         grads = jax.grad(total, argnums=(0, 1))(vel, omega, eps)
         assert np.isfinite(value) and all(bool(jnp.all(jnp.isfinite(g))) for g in grads)
     np.testing.assert_allclose(total(vel, omega, 1e-3), total(vel, omega, 0.0), rtol=1e-4)
+
+
+def test_direct_sectional_loads_equal_the_polynomial_on_the_basis(vassberg):
+    """`sectional_loads` (the simulator's hot path) and `section_load_polynomial` on
+    `load_basis` (what the revolution average integrates) are the same model."""
+    airfoil = eqx.tree_at(lambda a: a.cd_alpha2, vassberg.airfoil, jnp.asarray(1.3))
+    v_n = jnp.linspace(-30.0, 30.0, 61)
+    for v_z, twist, eps in [(0.0, 0.0, 0.0), (2.0, 0.05, 0.0), (-1.5, -0.04, 0.1)]:
+        normal, inplane = aero.sectional_loads(airfoil, v_n, v_z, twist, eps)
+        poly_n, poly_t = aero.section_load_polynomial(airfoil, jnp.full_like(v_n, twist))
+        powers = jnp.array([1.0, v_z, v_z**2])
+        basis = aero.load_basis(v_n, eps)
+        np.testing.assert_allclose(
+            normal, jnp.einsum("m,mnf,nf->n", powers, poly_n, basis), rtol=1e-12, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            inplane, jnp.einsum("m,mnf,nf->n", powers, poly_t, basis), rtol=1e-12, atol=1e-12
+        )
+
+
+def test_load_matrices_sum_the_element_loads(tri_blade):
+    elements = tri_blade.elements(5)
+    matrices = aero.load_matrices(elements)
+    vel, omega = jnp.array([12.0, -3.0, 1.5]), jnp.array([0.7, -1.1, 95.0])
+    force, moment = aero.total_loads(matrices, tri_blade.airfoil, vel, omega, 1.2, 0.05)
+    expected = aero.element_loads(elements, tri_blade.airfoil, vel, omega, 1.2, 0.05).total()
+    np.testing.assert_allclose(force, expected[0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(moment, expected[1], rtol=1e-12, atol=1e-14)

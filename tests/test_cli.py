@@ -65,3 +65,33 @@ def test_theory_bad_input_is_one_line(capsys, args, message):
     assert main(["theory", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and "Traceback" not in err
+
+
+SIMULATE_KEYS = [
+    "flight_time_s", "landing_point_m", "max_distance_m", "max_height_m", "closest_approach_m",
+    "launch_curvature_radius_m", "steps", "solver_result",
+]  # fmt: skip
+
+
+def test_simulate_json_and_plot(tmp_path, capsys):
+    plot = tmp_path / "flight.png"
+    assert main(["simulate", "--model", "averaged", "--json", "--plot", str(plot)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert all(key in result for key in SIMULATE_KEYS)
+    assert result["solver_result"] == "landed" and len(result["landing_point_m"]) == 3
+    np.testing.assert_allclose(result["chi_0"], 1.0, rtol=1e-3)  # 88 rad/s at 60 mph, R = 12 in
+    assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--speed-mph", "0"], "throw.speed = 0 m/s is outside"),
+        (["--elevation-deg", "-5"], "a throw into the ground"),
+        (["--model", "averaged", "--inclination-deg", "95"], "throw.inclination = 95 deg"),
+    ],
+)
+def test_simulate_bad_input_is_one_line(capsys, args, message):
+    assert main(["simulate", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and "Traceback" not in err

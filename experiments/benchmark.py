@@ -1,0 +1,188 @@
+"""Speed of the simulator: time-accurate and spin-averaged flights, batched, gradients,
+and the same time-accurate model in plain NumPy + SciPy (`scipy_reference.py`).
+
+    python experiments/benchmark.py            # table
+    python experiments/benchmark.py --json     # one JSON object
+
+All times are medians over repeats, after compilation, on whatever machine runs this
+(it prints the JAX device). The workload is the paper's Fig. 42 throw of the built-in
+V-boomerang at the default solver tolerance; batches scatter speed, spin, inclination,
+elevation and aim around it.
+"""
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import equinox as eqx  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import boomerang_jax as bj  # noqa: E402
+from boomerang_jax import simulate as sim  # noqa: E402
+from boomerang_jax.throw import paper_throw  # noqa: E402
+from boomerang_jax.trajectory import simulate  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+import scipy_reference  # noqa: E402
+
+
+def median_time(function, repeats):
+    """Median wall time (s) of ``function()`` over ``repeats`` calls (results blocked on)."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(function())
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+THROW_NUMBERS = lambda t: (t.speed, t.spin, t.inclination, t.elevation, t.aim)  # noqa: E731
+
+
+def scattered_throws(throw, n, seed=0):
+    """``n`` throws around ``throw``: speed and spin +-5%, inclination, elevation and aim
+    +-3 deg (uniform), as a tuple of arrays of the numbers in `THROW_NUMBERS`."""
+    rng = np.random.default_rng(seed)
+    speed, spin, inclination, elevation, aim = (float(x) for x in THROW_NUMBERS(throw))
+    return tuple(
+        jnp.asarray(x)
+        for x in (
+            speed * (1 + 0.05 * rng.uniform(-1, 1, n)),
+            spin * (1 + 0.05 * rng.uniform(-1, 1, n)),
+            inclination + np.radians(3.0) * rng.uniform(-1, 1, n),
+            elevation + np.radians(3.0) * rng.uniform(-1, 1, n),
+            aim + np.radians(3.0) * rng.uniform(-1, 1, n),
+        )
+    )
+
+
+def batched(options, throw):
+    """Landing points of a batch of throws (vmap over the scattered numbers)."""
+
+    @eqx.filter_jit
+    def run(design, numbers):
+        def one(*values):
+            return simulate(
+                design, eqx.tree_at(THROW_NUMBERS, throw, values), options
+            ).landing_point
+
+        return jax.vmap(one)(*numbers)
+
+    return run
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--batch", type=int, default=256, help="throws per batch")
+    parser.add_argument("--repeats", type=int, default=5, help="timed repeats (median)")
+    args = parser.parse_args()
+
+    design = bj.load_design("vassberg_v")
+    throw = paper_throw(design)
+    results = {"device": str(jax.devices()[0]), "batch": args.batch}
+    for model, key in [("time-accurate", "time_accurate"), ("averaged", "averaged")]:
+        options = sim.SimulationOptions(model=model)
+
+        @eqx.filter_jit
+        def single(design, throw, options=options):
+            return simulate(design, throw, options)
+
+        start = time.perf_counter()
+        flight = jax.block_until_ready(single(design, throw))
+        results[f"{key}_compile_s"] = time.perf_counter() - start
+        results[f"{key}_s_per_flight"] = median_time(lambda: single(design, throw), args.repeats)
+        results[f"{key}_steps"] = int(flight.steps)
+
+        run = batched(options, throw)
+        throws = scattered_throws(throw, args.batch)
+        jax.block_until_ready(run(design, throws))
+        batch_time = median_time(lambda: run(design, throws), max(2, args.repeats // 2))  # noqa: B023
+        results[f"{key}_batched_s_per_flight"] = batch_time / args.batch
+
+        # Gradient of a scalar (landing distance from the thrower) w.r.t. every number in
+        # the design, reverse mode; the forward cost is the same scalar without gradient.
+        def landing_distance(design, throw):
+            return jnp.linalg.norm(single(design, throw).landing_point[:2])
+
+        forward = eqx.filter_jit(landing_distance)
+        gradient = eqx.filter_jit(eqx.filter_grad(landing_distance))
+        jax.block_until_ready(forward(design, throw))
+        jax.block_until_ready(gradient(design, throw))
+        t_forward = median_time(lambda: forward(design, throw), args.repeats)  # noqa: B023
+        t_gradient = median_time(lambda: gradient(design, throw), args.repeats)  # noqa: B023
+        results[f"{key}_grad_s"] = t_gradient
+        results[f"{key}_grad_over_forward"] = t_gradient / t_forward
+        n_numbers = sum(
+            np.size(x) for x in jax.tree_util.tree_leaves(eqx.filter(design, eqx.is_array))
+        )
+        results["design_numbers"] = int(n_numbers)
+
+    inputs = scipy_reference.reference_inputs(design, throw, sim.SimulationOptions())
+    scipy_times = []
+    for _ in range(max(2, args.repeats // 2)):
+        start = time.perf_counter()
+        reference = scipy_reference.simulate_scipy(inputs, rtol=1e-6, atol=1e-6)
+        scipy_times.append(time.perf_counter() - start)
+    results["scipy_s_per_flight"] = statistics.median(scipy_times)
+    results["scipy_rhs_evaluations"] = int(reference.nfev)
+
+    results.update(
+        compile_s=results["time_accurate_compile_s"],
+        time_accurate_s_per_flight=results["time_accurate_s_per_flight"],
+        time_accurate_batched_s_per_flight=results["time_accurate_batched_s_per_flight"],
+        averaged_s_per_flight=results["averaged_s_per_flight"],
+        averaged_batched_s_per_flight=results["averaged_batched_s_per_flight"],
+        grad_over_forward=results["time_accurate_grad_over_forward"],
+        steps=results["time_accurate_steps"],
+        elements=int(
+            np.size(sim.flight_parameters(design, throw, sim.SimulationOptions()).elements.chord)
+        ),
+        rtol=sim.SimulationOptions().rtol,
+        scipy_over_batched_time_accurate=results["scipy_s_per_flight"]
+        / results["time_accurate_batched_s_per_flight"],
+        scipy_over_single_time_accurate=results["scipy_s_per_flight"]
+        / results["time_accurate_s_per_flight"],
+        time_accurate_over_averaged=results["time_accurate_s_per_flight"]
+        / results["averaged_s_per_flight"],
+        time_accurate_over_averaged_batched=results["time_accurate_batched_s_per_flight"]
+        / results["averaged_batched_s_per_flight"],
+    )
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return
+    r = results
+    ms = lambda x: f"{x * 1e3:.3g} ms"  # noqa: E731
+    rows = [
+        ("device", r["device"]),
+        ("time-accurate: steps, elements, rtol", f"{r['steps']}, {r['elements']}, {r['rtol']:g}"),
+        ("compile (time-accurate flight)", f"{r['compile_s']:.1f} s"),
+        ("time-accurate, one flight", ms(r["time_accurate_s_per_flight"])),
+        (f"time-accurate, batch of {args.batch}", ms(r["time_accurate_batched_s_per_flight"])),
+        ("averaged, one flight", ms(r["averaged_s_per_flight"])),
+        ("averaged: steps", f"{r['averaged_steps']}"),
+        (f"averaged, batch of {args.batch}", ms(r["averaged_batched_s_per_flight"])),
+        ("SciPy solve_ivp (RK45), one flight", ms(r["scipy_s_per_flight"])),
+        ("SciPy / batched time-accurate", f"{r['scipy_over_batched_time_accurate']:.0f}x"),
+        ("SciPy / single time-accurate", f"{r['scipy_over_single_time_accurate']:.1f}x"),
+        ("time-accurate / averaged, single", f"{r['time_accurate_over_averaged']:.1f}x"),
+        ("time-accurate / averaged, batched", f"{r['time_accurate_over_averaged_batched']:.1f}x"),
+        (f"gradient ({r['design_numbers']} design numbers) / forward, time-accurate",
+         f"{r['time_accurate_grad_over_forward']:.1f}x"),
+        ("gradient / forward, averaged", f"{r['averaged_grad_over_forward']:.1f}x"),
+    ]  # fmt: skip
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+
+
+if __name__ == "__main__":
+    main()
