@@ -109,14 +109,14 @@ class DiskGeometry(eqx.Module):
     """Per-element constants of the revolution average (built once per flight): each
     element's position along its chord ``p_t``, normal to it in the plane ``p_n``
     (``d3 x t``) and out of the plane ``p_z``; ``c width / 2``; the sectional load
-    polynomials (`boomerang_jax.aero.section_load_polynomial`)."""
+    polynomials (`boomerang_jax.aero.section_load_polynomial`), normal and in-plane
+    stacked as ``[n, l, m, f]``."""
 
     p_t: Float[Array, " n"]
     p_n: Float[Array, " n"]
     p_z: Float[Array, " n"]
     scale: Float[Array, " n"]
-    normal: Float[Array, "3 n 5"]
-    inplane: Float[Array, "3 n 5"]
+    polynomials: Float[Array, "n 2 3 5"]
 
 
 def disk_geometry(elements, airfoil) -> DiskGeometry:
@@ -128,8 +128,7 @@ def disk_geometry(elements, airfoil) -> DiskGeometry:
         p_n=jnp.sum(p * n, -1),
         p_z=p[:, 2],
         scale=0.5 * (elements.chord * elements.width).reshape(-1),
-        normal=normal,
-        inplane=inplane,
+        polynomials=jnp.moveaxis(jnp.stack([normal, inplane]), 2, 0),
     )
 
 
@@ -142,8 +141,8 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega):
     (``l = 0``) and in-plane (``l = 1``) loads, the ``V_z^m`` coefficient, ``k = 0..3``.
     """
     moments = basis_moments(speed_inplane + 0.0 * geometry.p_n, -omega * geometry.p_n)
-    polynomials = jnp.stack([geometry.normal, geometry.inplane])  # (l, m, n, f)
-    return jnp.einsum("lmnf,nkf->nlmk", polynomials, moments)
+    # A broadcast product, not einsum: XLA's CPU dot with a batch axis is 2.5x slower here.
+    return jnp.sum(geometry.polynomials[:, :, :, None, :] * moments[:, None, None], axis=-1)
 
 
 def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, transverse_rate=None):

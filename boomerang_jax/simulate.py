@@ -15,9 +15,11 @@ attitude follows the gyroscopic equations of Sec. III with ``H = I33 omega d3``:
 ``d omega / dt = M . d3 / I33`` and ``d d3 / dt = (M - (M . d3) d3) / (I33 omega)``
 (Eqn 14's precession, the nutation averaged away). Tens to hundreds of steps per flight.
 
-Both use Tsit5 (an explicit 5th-order Runge-Kutta pair with an embedded error
-estimate: the problems are smooth and non-stiff, and diffrax recommends it as the
-default) with an adaptive (integral) step-size controller. Ground contact and the optional catch are
+Both use an explicit 5th-order Runge-Kutta pair with an embedded error estimate and an
+adaptive (integral) step-size controller: the problems are smooth and non-stiff. The
+default is Dopri5 (``solver``): on the paper's throw it takes 1425 steps where Tsit5
+takes 2200 and Dopri8 3716, for the same landing point to 3 mm (experiments/benchmark.py
+and README). Ground contact and the optional catch are
 continuous `diffrax.Event`s located by an optimistix Newton root finder, so the event
 time, and everything measured at it, is differentiable (without the root finder the
 event-time gradient would silently be zero).
@@ -38,11 +40,13 @@ from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
 from .validation import DesignError
 
 MODELS = ("time-accurate", "averaged")
+SOLVERS = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5, "dopri8": dfx.Dopri8}
 
 
 class SimulationOptions(eqx.Module):
     """How to simulate a flight.
 
+    ``solver``: "dopri5" (default), "tsit5" or "dopri8" (diffrax).
     Solver settings are static; ``air_density``, ``gravity`` and ``catch_point`` are
     differentiable leaves. ``catch``: stop at the first entry into the sphere of
     ``catch_radius`` about ``catch_point`` after ``catch_arm_time`` (the outbound leg);
@@ -58,10 +62,11 @@ class SimulationOptions(eqx.Module):
     """
 
     model: str = eqx.field(static=True, default="time-accurate")
+    solver: str = eqx.field(static=True, default="dopri5")
     n_per_blade: int = eqx.field(static=True, default=6)
     rtol: float = eqx.field(static=True, default=1e-6)
     atol: float = eqx.field(static=True, default=1e-6)
-    max_steps: int | None = eqx.field(static=True, default=None)  # 40000 / 2000 by model
+    max_steps: int | None = eqx.field(static=True, default=None)  # 16384 / 2000 by model
     t_max: float = eqx.field(static=True, default=20.0)
     n_save: int | None = eqx.field(static=True, default=None)  # 4001 / 401 by model
     abs_eps: float = eqx.field(static=True, default=0.05)
@@ -86,6 +91,8 @@ class SimulationOptions(eqx.Module):
     def __check_init__(self):
         if self.model not in MODELS:
             raise DesignError(f"model = {self.model!r}; allowed: {', '.join(MODELS)}")
+        if self.solver not in SOLVERS:
+            raise DesignError(f"solver = {self.solver!r}; allowed: {', '.join(SOLVERS)}")
         if self.adjoint not in ("checkpointed", "forward"):
             raise DesignError(f"adjoint = {self.adjoint!r}; allowed: 'checkpointed', 'forward'")
         for name in ("rtol", "atol", "t_max", "catch_radius"):
@@ -99,7 +106,7 @@ class SimulationOptions(eqx.Module):
         """``max_steps``, or its default for the model."""
         if self.max_steps is not None:
             return self.max_steps
-        return 40000 if self.model == "time-accurate" else 2000
+        return 16384 if self.model == "time-accurate" else 2000
 
     @property
     def save_count(self) -> int:
@@ -320,7 +327,7 @@ def solve(
         adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
     sol = dfx.diffeqsolve(
         dfx.ODETerm(field),
-        dfx.Tsit5(),
+        SOLVERS[options.solver](),
         t0=0.0,
         t1=options.t_max,
         dt0=1e-3 if options.model == "averaged" else 1e-4,

@@ -81,7 +81,7 @@ def test_vector_field_matches(cases, name):
 
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade"])
 def test_short_flight_matches(cases, name):
-    """Library Tsit5 and SciPy RK45 (Dormand-Prince), both at rtol = atol = 1e-9, agree
+    """The library (Dopri5) and SciPy RK45 (Dormand-Prince), both at rtol = atol = 1e-9, agree
     on the state after 0.5 s.
 
     Tolerances: each solver keeps its local error near 1e-9 (relative to the state,

@@ -17,7 +17,7 @@ from boomerang_jax.throw import Throw, horizontal_wind, paper_throw
 from boomerang_jax.trajectory import simulate
 from boomerang_jax.units import DEGREE
 
-TIGHT = dict(rtol=1e-10, atol=1e-10)
+TIGHT = dict(rtol=1e-10, atol=1e-10, max_steps=40000)
 
 
 @pytest.fixture(scope="module")
@@ -250,11 +250,29 @@ GRADIENT_LEAVES = [
 @pytest.mark.parametrize("model", sim.MODELS)
 def test_outcome_gradients_match_finite_differences(paper, model):
     """Landing point, flight time, max height, closest approach: reverse mode (every step
-    checkpointed) against central differences, at rtol 1e-10 (1e-3 relative)."""
+    checkpointed) against central differences, at rtol 1e-10 (1e-3 relative). Tsit5:
+    with Dopri5 the differences themselves scatter by ~2% on this sensitive flight (its
+    step sequence shifts with the parameters), so the default solver's gradients are
+    checked against Tsit5's instead, below."""
     design, throw = paper
-    _check_gradients(
-        _outcomes(sim.SimulationOptions(model=model, **TIGHT)), design, throw, GRADIENT_LEAVES, 1e-3
-    )
+    options = sim.SimulationOptions(model=model, solver="tsit5", **TIGHT)
+    _check_gradients(_outcomes(options), design, throw, GRADIENT_LEAVES, 1e-3)
+
+
+def test_default_solver_gradients_match_tsit5(paper):
+    """Dopri5 (default) and Tsit5 at rtol 1e-10: two discretisations, one derivative (to
+    1e-3, or 2e-3 of the largest entry: the max height is a maximum over a path that
+    wobbles at twice the spin, and its small sensitivity to spin depends on the crest)."""
+    design, throw = paper
+    jacobians = [
+        eqx.filter_jit(
+            jax.jacrev(_outcomes(sim.SimulationOptions(solver=s, **TIGHT)), argnums=(0, 1))
+        )(design, throw)
+        for s in ("dopri5", "tsit5")
+    ]
+    for get in GRADIENT_LEAVES:
+        a, b = get(jacobians[0]), get(jacobians[1])
+        np.testing.assert_allclose(a, b, rtol=1e-3, atol=2e-3 * float(jnp.max(jnp.abs(b))))
 
 
 def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
