@@ -197,9 +197,9 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
     closest_is_end = ~jnp.any(returning) | (end_distance < closest)
     closest = jnp.where(closest_is_end, end_distance, closest)
     catch_height = jnp.where(closest_is_end, end[2], catch_height)
-    gap = jnp.linalg.norm(position - options.catch_point, axis=-1)
+    gap = _safe_norm(position - options.catch_point)  # 0 at a release from the catch point
     grid_error, _, _ = _refined_extremum(gap, returning, maximise=False)
-    end_error = jnp.linalg.norm(end - options.catch_point)
+    end_error = _safe_norm(end - options.catch_point)
     catch_error = jnp.where(jnp.any(returning), jnp.minimum(grid_error, end_error), end_error)
 
     curvature = jnp.mean(_ground_track_curvature(solution.launch_states.velocity, launch_acc))

@@ -276,6 +276,8 @@ def test_default_solver_gradients_match_tsit5(paper):
 
 
 def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
+    """Every outcome's gradient is finite, for releases from the ground and from the
+    catch point itself (where the distance to it starts at exactly 0)."""
     options = sim.SimulationOptions(model="averaged")
     speeds = jnp.array([18.0, 25.0, 32.0])
     inclinations = jnp.array([60.0, 72.0, 85.0]) * DEGREE
@@ -286,11 +288,13 @@ def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
         throw = Throw(
             speed=speed, spin=0.85 * speed / 0.3048, inclination=inclination, elevation=elevation,
             wind=horizontal_wind(2.0, 0.3),
+            release_height=jnp.where(speed > 20.0, options.catch_point[2], 0.0),
         )  # fmt: skip
         flight = simulate(design, throw, options)
         return (
             flight.flight_time + flight.max_height + flight.closest_approach + flight.max_distance
-        )
+            + flight.catch_error + flight.catch_height
+        )  # fmt: skip
 
     grads = eqx.filter_jit(jax.vmap(jax.grad(objective, argnums=(0, 1, 2, 3)), (None, 0, 0, 0)))(
         vassberg, *grid
