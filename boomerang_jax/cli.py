@@ -92,6 +92,7 @@ def _simulate(args) -> int:
         inclination=args.inclination_deg * DEGREE,
         elevation=args.elevation_deg * DEGREE,
         aim=args.aim_deg * DEGREE,
+        angle_of_attack=args.angle_of_attack_deg * DEGREE,
         release_height=args.release_height_m,
         wind=horizontal_wind(args.wind_mph * MPH, args.wind_toward_deg * DEGREE),
         handedness=design.handedness,
@@ -156,6 +157,24 @@ def _simulate(args) -> int:
     return 0 if flight.succeeded else 1
 
 
+def _optimize(args) -> int:
+    from .design_io import load_design
+    from .designs import studies
+    from .validation import DesignError
+
+    if args.study not in studies.STUDIES:
+        raise DesignError(f"--study {args.study!r}; allowed: {', '.join(studies.STUDIES)}")
+    if args.iterations is not None and args.iterations < 1:
+        raise DesignError(f"--iterations = {args.iterations}; must be >= 1")
+    design = load_design(args.design, args.coefficient_set)
+    out = args.out or f"out/{args.study}"
+    kwargs = {} if args.iterations is None else {"iterations": args.iterations}
+    summary = studies.STUDIES[args.study](design=design, out=out, progress=not args.quiet, **kwargs)
+    for line in studies.report(summary):
+        print(line)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="boomerang", description="Boomerang flight dynamics (blade elements, in JAX)."
@@ -185,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--aim-deg", type=float, default=90.0, help="azimuth from +X toward +Y")
     sim.add_argument("--wind-mph", type=float, default=5.0, help="wind speed (mph)")
     sim.add_argument("--wind-toward-deg", type=float, default=0.0, help="wind blows toward")
+    sim.add_argument(
+        "--angle-of-attack-deg", type=float, default=0.0, help="disk tilted back from the velocity"
+    )
     sim.add_argument("--release-height-m", type=float, default=0.0, help="CG height at release")
     sim.add_argument("--model", choices=["time-accurate", "averaged"], default="time-accurate")
     sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
@@ -192,6 +214,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
     sim.add_argument("--plot", default=None, help="write a PNG of the flight here")
     sim.set_defaults(run=_simulate)
+
+    optimize = commands.add_parser(
+        "optimize", help="design optimisation studies (default: redesign the V-boomerang)"
+    )
+    optimize.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
+    optimize.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
+    optimize.add_argument("--study", default="redesign", help="redesign (default), joint or sweep")
+    optimize.add_argument("--iterations", type=int, default=None, help="optimiser iterations")
+    optimize.add_argument("--out", default=None, help="output folder (default: out/<study>)")
+    optimize.add_argument("--quiet", action="store_true", help="no progress bar")
+    optimize.set_defaults(run=_optimize)
     return parser
 
 

@@ -255,3 +255,69 @@ def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) 
         handedness=handedness,
         name=f"{name} ({set_label})" if sets is not None else name,
     )
+
+
+def _toml_value(x) -> str:
+    array = np.asarray(x, dtype=float)
+    if array.ndim == 0:
+        return repr(float(array))
+    return "[" + ", ".join(_toml_value(v) for v in array) + "]"
+
+
+def design_to_toml(design: Design, description: str = "", source: str = "") -> str:
+    """The design as a design file (SI units, every number written exactly), readable
+    by `load_design`."""
+    design = jax_to_numpy(design)
+    lines = [f"name = {_quote(design.name)}"]
+    if description:
+        lines.append(f"description = {_quote(description)}")
+    if source:
+        lines.append(f"source = {_quote(source)}")
+    lines += [
+        f'handedness = "{"right" if design.handedness > 0 else "left"}"',
+        "",
+        "[units]",
+        'length = "m"',
+        'mass = "kg"',
+        'angle = "rad"',
+        "",
+        "[airfoil]",
+    ]
+    lines += [f"{k} = {_toml_value(getattr(design.airfoil, k))}" for k in AIRFOIL_FIELDS]
+    lines += ["", "[material]", f"density = {_toml_value(design.density)}"]
+    p = design.planform
+    for i in range(p.n_blades):
+        lines += ["", "[[blades]]"]
+        lines += [f"{k} = {_toml_value(getattr(p, k)[i])}" for k in BLADE_FIELDS]
+    if design.reference is not None:
+        lines += ["", "[reference]"]
+        lines += [f"{k} = {_toml_value(getattr(design.reference, k))}" for k in REFERENCE_FIELDS]
+    if design.mass_override is not None:
+        override = design.mass_override
+        if design.handedness < 0:  # stored mirrored; the file holds the right-handed form
+            override = mirror_mass_properties(override)
+        lines += ["", "[mass_override]"]
+        lines += [f"{k} = {_toml_value(getattr(override, k))}" for k in MASS_FIELDS]
+    for m, position in zip(design.ballast.mass, design.ballast.position, strict=True):
+        lines += ["", "[[ballast]]", f"mass = {_toml_value(m)}"]
+        lines.append(f"position = {_toml_value(position)}")
+    return "\n".join(lines) + "\n"
+
+
+def save_design(design: Design, path, description: str = "", source: str = "") -> Path:
+    """Write ``design`` to a design file at ``path`` (see `design_to_toml`)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(design_to_toml(design, description, source))
+    return path
+
+
+def _quote(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def jax_to_numpy(tree):
+    """Every array leaf of a pytree as a NumPy array (concrete values only)."""
+    import jax
+
+    return jax.tree_util.tree_map(lambda x: np.asarray(x) if hasattr(x, "shape") else x, tree)
