@@ -25,3 +25,28 @@ from .mass import MassProperties as MassProperties
 from .validation import DesignError as DesignError
 
 __version__ = "0.1.0"
+
+
+def _source_checkout_designs() -> None:
+    """Run from a source checkout (``python -m pytest`` in the repository puts it first
+    on ``sys.path``), ``boomerang_jax.designs`` is not installed: it is the repository's
+    ``design/`` folder, mapped by ``pyproject.toml``. Register that folder under the
+    same name, so ``from boomerang_jax.designs import studies`` works either way."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    if importlib.util.find_spec(f"{__name__}.designs") is not None:
+        return
+    folder = Path(__file__).resolve().parent.parent / "design"
+    if not (folder / "__init__.py").is_file():
+        return
+    spec = importlib.util.spec_from_file_location(
+        f"{__name__}.designs", folder / "__init__.py", submodule_search_locations=[str(folder)]
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+
+
+_source_checkout_designs()
