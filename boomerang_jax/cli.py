@@ -70,15 +70,12 @@ def _theory(args) -> int:
     return 0
 
 
-def _simulate(args) -> int:
-    from .design_io import load_design
-    from .simulate import SimulationOptions
+def _throw_from_args(args, design):
+    """The `Throw` of the throw options (`_add_throw_arguments`)."""
     from .throw import Throw, horizontal_wind
-    from .trajectory import simulate
-    from .units import DEGREE, INCH, MPH
+    from .units import DEGREE, MPH
     from .validation import DesignError
 
-    design = load_design(args.design, args.coefficient_set)
     speed = args.speed_mph * MPH
     if args.chi is not None and args.spin_rad_s is not None:
         raise DesignError("give --spin-rad-s or --chi, not both")
@@ -86,7 +83,7 @@ def _simulate(args) -> int:
         spin = args.chi * speed / float(design.reference_quantities().radius)
     else:
         spin = 88.0 if args.spin_rad_s is None else args.spin_rad_s
-    throw = Throw(
+    return Throw(
         speed=speed,
         spin=spin,
         inclination=args.inclination_deg * DEGREE,
@@ -97,6 +94,86 @@ def _simulate(args) -> int:
         wind=horizontal_wind(args.wind_mph * MPH, args.wind_toward_deg * DEGREE),
         handedness=design.handedness,
     )
+
+
+def _add_throw_arguments(parser, release_height: float = 0.0):
+    """The throw options shared by `simulate` and `montecarlo` (defaults: Fig. 42)."""
+    parser.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
+    parser.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
+    parser.add_argument("--speed-mph", type=float, default=60.0, help="release speed (mph)")
+    spin = parser.add_mutually_exclusive_group()
+    spin.add_argument("--spin-rad-s", type=float, default=None, help="spin rate (default 88)")
+    spin.add_argument("--chi", type=float, default=None, help="tip-speed ratio instead of spin")
+    parser.add_argument("--inclination-deg", type=float, default=75.0, help="theta_0 (deg)")
+    parser.add_argument("--elevation-deg", type=float, default=30.0, help="velocity elevation")
+    parser.add_argument("--aim-deg", type=float, default=90.0, help="azimuth from +X toward +Y")
+    parser.add_argument("--wind-mph", type=float, default=5.0, help="wind speed (mph)")
+    parser.add_argument("--wind-toward-deg", type=float, default=0.0, help="wind blows toward")
+    parser.add_argument(
+        "--angle-of-attack-deg", type=float, default=0.0, help="disk tilted back from the velocity"
+    )
+    parser.add_argument(
+        "--release-height-m", type=float, default=release_height, help="CG height at release"
+    )
+
+
+def _montecarlo(args) -> int:
+    import jax
+
+    from . import montecarlo as mc
+    from .design_io import load_design
+    from .simulate import SimulationOptions
+    from .validation import DesignError
+
+    if args.n < 1:
+        raise DesignError(f"--n = {args.n}; must be >= 1")
+    if not args.catch_radius_m > 0:
+        raise DesignError(f"--catch-radius-m = {args.catch_radius_m}; must be > 0")
+    design = load_design(args.design, args.coefficient_set)
+    throw = _throw_from_args(args, design)
+    scatter = mc.realistic_scatter(throw, design)
+    options = SimulationOptions(model=args.model)
+    result = mc.run(
+        design, throw, scatter, args.n, jax.random.key(args.seed), options,
+        chunk=args.chunk, progress=not args.quiet,
+    )  # fmt: skip
+    summary = mc.summarise(result, args.catch_radius_m, args.seed)
+    if args.sensitivity_samples > 0:
+        k = min(args.n, args.sensitivity_samples)
+        subset = jax.tree_util.tree_map(lambda x: x[:k], result.samples)
+        summary["sensitivities"] = mc.sensitivities(design, throw, scatter, subset, options)
+    summary["design"] = design.name
+    summary["scatter"] = {"kind": "realistic_scatter", "std_si": scatter.spreads()}
+    paths = mc.write_outputs(result, summary, args.out)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        lo, hi = summary["catch_probability_ci"]
+        print(f"{args.n} throws ({args.model}, {summary['devices']} device(s)) of {design.name}")
+        print(
+            f"catch probability (error < {args.catch_radius_m:g} m): "
+            f"{summary['catch_probability']:.4f}  [95% CI {lo:.4f}, {hi:.4f}]"
+        )
+        print(f"mean catch error {summary['mean_catch_error_m']:.2f} m; "
+              f"failed solves {summary['failed_solves']}; "
+              f"{summary['throws_per_second']:.0f} throws/s")  # fmt: skip
+        top = summary.get("sensitivities", [])[:3]
+        if top:
+            ranked = ", ".join(f"{r['number']} ({r['metres_per_sigma']:.2f} m/sigma)" for r in top)
+            print(f"moves the catch error most: {ranked}")
+        print(f"written: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def _simulate(args) -> int:
+    from .design_io import load_design
+    from .simulate import SimulationOptions
+    from .trajectory import simulate
+    from .units import INCH
+
+    design = load_design(args.design, args.coefficient_set)
+    throw = _throw_from_args(args, design)
+    spin = float(throw.spin)
     options = SimulationOptions(model=args.model, rtol=args.rtol, atol=args.rtol, t_max=args.t_max)
     flight = simulate(design, throw, options)
 
@@ -120,7 +197,7 @@ def _simulate(args) -> int:
         "solver_result": flight.status_name(),
         "succeeded": bool(flight.succeeded),
         "spin_rad_s": float(spin),
-        "chi_0": float(spin * design.reference_quantities().radius / speed),
+        "chi_0": float(spin * design.reference_quantities().radius / throw.speed),
     }
     if args.plot:
         from .plotting import plot_flight
@@ -193,21 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim = commands.add_parser(
         "simulate", help="one BET-6DOF flight (defaults: the paper's Fig. 42 throw)"
     )
-    sim.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
-    sim.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
-    sim.add_argument("--speed-mph", type=float, default=60.0, help="release speed (mph)")
-    spin = sim.add_mutually_exclusive_group()
-    spin.add_argument("--spin-rad-s", type=float, default=None, help="spin rate (default 88)")
-    spin.add_argument("--chi", type=float, default=None, help="tip-speed ratio instead of spin")
-    sim.add_argument("--inclination-deg", type=float, default=75.0, help="theta_0 (deg)")
-    sim.add_argument("--elevation-deg", type=float, default=30.0, help="velocity elevation")
-    sim.add_argument("--aim-deg", type=float, default=90.0, help="azimuth from +X toward +Y")
-    sim.add_argument("--wind-mph", type=float, default=5.0, help="wind speed (mph)")
-    sim.add_argument("--wind-toward-deg", type=float, default=0.0, help="wind blows toward")
-    sim.add_argument(
-        "--angle-of-attack-deg", type=float, default=0.0, help="disk tilted back from the velocity"
-    )
-    sim.add_argument("--release-height-m", type=float, default=0.0, help="CG height at release")
+    _add_throw_arguments(sim)
     sim.add_argument("--model", choices=["time-accurate", "averaged"], default="time-accurate")
     sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
     sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
@@ -220,11 +283,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     optimize.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
     optimize.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
-    optimize.add_argument("--study", default="redesign", help="redesign (default), joint or sweep")
+    optimize.add_argument(
+        "--study", default="redesign", help="redesign (default), joint, sweep or robust"
+    )
     optimize.add_argument("--iterations", type=int, default=None, help="optimiser iterations")
     optimize.add_argument("--out", default=None, help="output folder (default: out/<study>)")
     optimize.add_argument("--quiet", action="store_true", help="no progress bar")
     optimize.set_defaults(run=_optimize)
+
+    carlo = commands.add_parser(
+        "montecarlo", help="catch probability over scattered throws and winds (vmapped)"
+    )
+    _add_throw_arguments(carlo, release_height=1.3)
+    carlo.add_argument("--n", type=int, default=1000, help="number of throws")
+    carlo.add_argument("--seed", type=int, default=0, help="jax.random seed")
+    carlo.add_argument("--model", choices=["averaged", "time-accurate"], default="averaged")
+    carlo.add_argument("--catch-radius-m", type=float, default=1.0, help="a catch: error below")
+    carlo.add_argument("--chunk", type=int, default=1024, help="throws per compiled batch")
+    carlo.add_argument("--out", default="out/montecarlo", help="output folder")
+    carlo.add_argument(
+        "--sensitivity-samples", type=int, default=128,
+        help="throws whose catch-error gradients are averaged (0: skip)",
+    )  # fmt: skip
+    carlo.add_argument("--json", action="store_true", help="print summary.json to stdout")
+    carlo.add_argument("--quiet", action="store_true", help="no progress bar")
+    carlo.set_defaults(run=_montecarlo)
     return parser
 
 

@@ -8,7 +8,8 @@ fit (`track_radius`). From the theory: the path radius of Eqns 63 and 67
 
 Constraints are written ``g <= 0`` (each function returns ``g``, in the unit named):
 `span_excess`, `mass_excess` / `mass_deficit`, `speed_excess`, `spin_excess`,
-`inclination_outside` (Eqn 16's experience range), `trim_deficit` (Eqn 65: trim needs
+`inclination_outside` (Eqn 16's experience range), `release_geometry_deficit` (the
+disk must contain the velocity), `trim_deficit` (Eqn 65: trim needs
 ``chi >= 0.707``), `stability_slope` (Eqn 69: stable when negative), and
 `ground_clearance_deficit` (never below ground before the catch).
 """
@@ -154,6 +155,13 @@ def inclination_outside(throw, lower=70.0 * DEGREE, upper=80.0 * DEGREE):
     """Distance (rad) of the release inclination outside ``[lower, upper]`` (Eqn 16's
     70-80 deg by default); 0 inside."""
     return jnp.maximum(lower - throw.inclination, throw.inclination - upper)
+
+
+def release_geometry_deficit(throw):
+    """``|elevation| - inclination`` (rad): a disk containing the velocity needs its
+    inclination at least the velocity's elevation (`boomerang_jax.throw.Throw` rejects
+    such a throw; the release state would silently clip it)."""
+    return jnp.abs(throw.elevation) - throw.inclination
 
 
 def trim_deficit(design, throw, chi_min=theory.CHI_MIN):

@@ -149,6 +149,7 @@ def _finish_optimisation(name, result, space, before, out: Path, extra: dict, mo
 
     out.mkdir(parents=True, exist_ok=True)
     design = validated(result.design)  # raises if anything left the allowed ranges
+    validated(result.throw)
     design_file = save_design(
         design, out / f"{name}.toml", description=f"boomerang optimize --study {name}"
     )
@@ -220,6 +221,7 @@ def returning_flight(options: SimulationOptions, radius=(10.0, 15.0), mass=(0.04
             "radius_high": r - radius[1],
             "clearance": obj.ground_clearance_deficit(flight, 0.5) / 0.5,
             "trim": obj.trim_deficit(design, throw) / 0.1,
+            "release": obj.release_geometry_deficit(throw) / DEGREE + 0.5,  # 0.5 deg margin
             "mass_low": obj.mass_deficit(design, mass[0]) / 0.01,
             "mass_high": obj.mass_excess(design, mass[1]) / 0.01,
         }
@@ -385,6 +387,7 @@ def joint(design=None, iterations=100, out="design/out/joint", samples=1024, pro
     z1 = min([space.initial(), z_screen], key=lambda z: float(start_loss(z)))
     both = opt.bfgs(problem, iterations=iterations, z0=z1, progress=progress)
     final_design = validated(both.design)
+    validated(throw_only.throw), validated(both.throw)
     design_file = save_design(
         final_design, out / "joint.toml", description="boomerang optimize --study joint"
     )
@@ -513,6 +516,114 @@ def sweep(design=None, iterations=None, out="design/out/sweep", n=15, progress=T
     return summary
 
 
+# -- study 4: robust redesign for a thrower's scatter (Monte-Carlo) ------------------------------
+def robust(
+    design=None,
+    iterations=40,
+    out="design/out/robust",
+    samples=2048,
+    crn=64,
+    fresh=2000,
+    progress=True,
+):
+    """Robust redesign: study 1's returning design and throw (screen + BFGS on the
+    averaged model), then design and nominal throw together for the smallest mean
+    catch error over ``crn`` common-random-number throws of
+    `boomerang_jax.montecarlo.realistic_scatter` (the same offsets from the nominal at
+    every iteration, so the gradient is not noise); before and after measured on
+    ``fresh`` new throws (another key) with their Wilson intervals."""
+    from boomerang_jax import montecarlo as mc
+    from boomerang_jax.plotting import save_figure, subplots, write_json
+
+    design = load_design("vassberg_v") if design is None else design
+    space = redesign_space(design)
+    options = SimulationOptions(model="averaged")
+    nominal_problem = opt.Problem(space, returning_flight(options))
+    z0, _ = screen(nominal_problem, samples)
+    nominal = opt.bfgs(nominal_problem, iterations=iterations, z0=z0, progress=progress)
+
+    scatter = mc.realistic_scatter(nominal.throw, nominal.design)
+    drawn = scatter.sample(jax.random.key(0), crn)
+    base_numbers = {
+        "speed": nominal.throw.speed,
+        "chi": obj.spin_ratio(nominal.design, nominal.throw),
+        "inclination": nominal.throw.inclination,
+        "elevation": nominal.throw.elevation,
+        "aim": nominal.throw.aim,
+        "release_height": nominal.throw.release_height,
+    }
+    offsets = {k: drawn[k] - base_numbers[k] for k in base_numbers}
+    winds = {k: drawn[k] for k in ("wind_speed", "wind_toward")}
+    returning = returning_flight(options)
+
+    def robust_objective(design, throw):
+        current = {
+            "speed": throw.speed, "chi": obj.spin_ratio(design, throw),
+            "inclination": throw.inclination, "elevation": throw.elevation, "aim": throw.aim,
+            "release_height": throw.release_height,
+        }  # fmt: skip
+        numbers = {k: current[k] + offsets[k] for k in offsets} | winds
+        errors = mc.catch_errors(design, throw, numbers, options)
+        _, constraints = returning(design, throw)
+        # The mean catch error, not the smooth catch probability: with a few catches in
+        # 64 throws the probability's gradient is nearly flat (tried: 0.35% -> 0.45%).
+        return jnp.mean(errors), constraints
+
+    problem = opt.Problem(space, robust_objective)
+    result = opt.bfgs(problem, iterations=iterations, z0=nominal.z, progress=progress)
+    final_design = validated(result.design)
+    validated(result.throw)
+    out = Path(out)
+    design_file = save_design(
+        final_design, out / "robust.toml", description="boomerang optimize --study robust"
+    )
+
+    def measured(design, throw):
+        sc = mc.realistic_scatter(throw, design)
+        run = mc.run(design, throw, sc, fresh, jax.random.key(1), options, chunk=1000)
+        return run, mc.summarise(run, 1.0, seed=1)
+
+    before_run, before = measured(nominal.design, nominal.throw)
+    after_run, after = measured(final_design, result.throw)
+    fig, ax = subplots(figsize=(7, 4.2))
+    bins = np.linspace(0, 15, 61)
+    for label, run, s in (("nominal optimum", before_run, before), ("robust", after_run, after)):
+        e = run.outcomes["catch_error"]
+        ax.hist(np.clip(e, 0, 15), bins=bins, alpha=0.6,
+                label=f"{label}: P(catch) = {s['catch_probability']:.3f}")  # fmt: skip
+    ax.axvline(1.0, color="k", ls="--", lw=0.8)
+    ax.set(xlabel="catch error (m, clipped at 15)", ylabel="throws",
+           title=f"{fresh} fresh scattered throws (averaged model)")  # fmt: skip
+    ax.legend(fontsize=8)
+    save_figure(fig, out / "robust_catch_error.png")
+    keep = ("catch_probability", "catch_probability_ci", "mean_catch_error_m", "failed_solves",
+            "catch_error_m")  # fmt: skip
+    summary = {
+        "study": "robust",
+        "scatter": {"kind": "realistic_scatter", "std_si": scatter.spreads()},
+        "common_random_numbers": crn,
+        "fresh_samples": fresh,
+        "nominal": {
+            "optimum": space.describe(nominal.z),
+            "catch_error_m": nominal.objective,
+            "fresh": {k: before[k] for k in keep},
+        },  # fmt: skip
+        "robust": {
+            "optimum": space.describe(result.z),
+            "mean_catch_error_crn_m": result.objective,
+            "constraints": result.constraints,
+            "feasible": result.feasible,
+            "nominal_flight": flight_numbers(final_design, result.throw, "averaged"),
+            "fresh": {k: after[k] for k in keep},
+        },  # fmt: skip
+        "design_file": str(design_file),
+        "reproduce": simulate_command(design_file, result.throw, "averaged"),
+        "history": result.history.as_dict(),
+    }
+    write_json(summary, out / "robust.json")
+    return summary
+
+
 def report(summary: dict) -> list[str]:
     """A few lines for the terminal."""
     where = Path(summary.get("design_file", summary.get("json", "."))).parent
@@ -524,6 +635,12 @@ def report(summary: dict) -> list[str]:
                 f"{n['track_radius_m']:6.1f} m, flight {n['flight_time_s']:5.2f} s, "
                 f"mass {1000 * n['mass_kg']:5.0f} g ({n['status']})"
             )
+    for stage in ("nominal", "robust"):
+        if stage in summary and "fresh" in summary[stage]:
+            f = summary[stage]["fresh"]
+            lo, hi = f["catch_probability_ci"]
+            lines.append(f"  {stage}: P(catch) {f['catch_probability']:.4f} [{lo:.4f}, {hi:.4f}], "
+                         f"mean catch error {f['mean_catch_error_m']:.2f} m")  # fmt: skip
     if "optimum" in summary:
         lines.append(
             "  optimum: " + ", ".join(f"{k} {v:.4g}" for k, v in summary["optimum"].items())
@@ -533,4 +650,4 @@ def report(summary: dict) -> list[str]:
     return lines
 
 
-STUDIES = {"redesign": redesign, "joint": joint, "sweep": sweep}
+STUDIES = {"redesign": redesign, "joint": joint, "sweep": sweep, "robust": robust}

@@ -79,11 +79,42 @@ def batched(options, throw):
     return run
 
 
+def montecarlo_throughput(design, sizes, chunk, repeats=1):
+    """Throws per second of `boomerang_jax.montecarlo.run` for each model and size (after
+    a compile run), the realistic scatter about the paper's throw from chest height,
+    and the process's peak resident memory afterwards."""
+    import resource
+
+    from boomerang_jax import montecarlo as mc
+    from boomerang_jax.designs import studies
+
+    throw = studies.hand_throw(design)
+    scatter = mc.realistic_scatter(throw, design)
+    out = {}
+    for model, key in [("averaged", "averaged"), ("time-accurate", "time_accurate")]:
+        options = sim.SimulationOptions(model=model)
+        mc.run(design, throw, scatter, chunk, jax.random.key(0), options, chunk=chunk)
+        for n in sizes:
+            seconds = statistics.median(
+                mc.run(design, throw, scatter, n, jax.random.key(1), options, chunk=chunk).seconds
+                for _ in range(repeats)
+            )
+            out[f"montecarlo_{key}_{n}_throws_per_second"] = n / seconds
+    out["montecarlo_chunk"] = chunk
+    out["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--batch", type=int, default=256, help="throws per batch")
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats (median)")
+    parser.add_argument(
+        "--mc-sizes", type=int, nargs="*", default=[1000, 10000],
+        help="Monte-Carlo sizes to time (none: skip)",
+    )  # fmt: skip
+    parser.add_argument("--mc-chunk", type=int, default=1000, help="Monte-Carlo chunk size")
     args = parser.parse_args()
 
     design = bj.load_design("vassberg_v")
@@ -135,6 +166,9 @@ def main():
     results["scipy_s_per_flight"] = statistics.median(scipy_times)
     results["scipy_rhs_evaluations"] = int(reference.nfev)
 
+    if args.mc_sizes:
+        results.update(montecarlo_throughput(design, args.mc_sizes, args.mc_chunk))
+
     results.update(
         compile_s=results["time_accurate_compile_s"],
         time_accurate_s_per_flight=results["time_accurate_s_per_flight"],
@@ -179,6 +213,11 @@ def main():
          f"{r['time_accurate_grad_over_forward']:.1f}x"),
         ("gradient / forward, averaged", f"{r['averaged_grad_over_forward']:.1f}x"),
     ]  # fmt: skip
+    for k, v in r.items():
+        if k.startswith("montecarlo_") and k.endswith("_per_second"):
+            rows.append((k.removeprefix("montecarlo_").replace("_", " "), f"{v:.0f}"))
+    if "peak_memory_mb" in r:
+        rows.append(("peak memory (process RSS)", f"{r['peak_memory_mb']:.0f} MB"))
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")

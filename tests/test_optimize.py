@@ -261,4 +261,4 @@ def test_optimised_flight_is_reproduced_by_boomerang_simulate(redesign_space, tm
 
 def test_optimize_cli_rejects_an_unknown_study(capsys):
     assert cli.main(["optimize", "--study", "nonsense"]) == 2
-    assert "allowed: redesign, joint, sweep" in capsys.readouterr().err
+    assert "allowed: redesign, joint, sweep, robust" in capsys.readouterr().err
