@@ -166,24 +166,19 @@ def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, tra
     def term(m, k):
         return c[:, :, m, k]
 
-    mean = (
-        term(0, 0)
-        + z0 * term(1, 0)
-        + zc_ * term(1, 1)
-        + z0 * z0 * term(2, 0)
-        + 2 * z0 * zc_ * term(2, 1)
-        + zc_ * zc_ * term(2, 2)
-        + zs_ * zs_ * (term(2, 0) - term(2, 2))
-    )
-    cosine = (
-        term(0, 1)
-        + z0 * term(1, 1)
-        + zc_ * term(1, 2)
-        + z0 * z0 * term(2, 1)
-        + 2 * z0 * zc_ * term(2, 2)
-        + zc_ * zc_ * term(2, 3)
-        + zs_ * zs_ * (term(2, 1) - term(2, 3))
-    )
+    def weighted(k):
+        """``<l cos^k>`` for ``l = sum_m C_m z^m`` (k = 0: the mean, 1: the cosine)."""
+        return (
+            term(0, k)
+            + z0 * term(1, k)
+            + zc_ * term(1, k + 1)
+            + z0 * z0 * term(2, k)
+            + 2 * z0 * zc_ * term(2, k + 1)
+            + zc_ * zc_ * term(2, k + 2)
+            + zs_ * zs_ * (term(2, k) - term(2, k + 2))
+        )
+
+    mean, cosine = weighted(0), weighted(1)
     sine = zs_ * (
         term(1, 0)
         - term(1, 2)

@@ -169,13 +169,21 @@ def realistic_scatter(throw: Throw, design) -> ThrowScatter:
     )
 
 
+#: The scattered numbers that are `Throw` fields as they stand (SI).
+THROW_FIELDS = (
+    "speed", "inclination", "elevation", "aim", "angle_of_attack", "release_height", "spin",
+)  # fmt: skip
+
+
 def throw_at(base: Throw, design, numbers: dict) -> Throw:
     """``base`` with the given scattered numbers (one throw; traceable, vmappable)."""
-    names = [n for n in ("speed", "inclination", "elevation", "aim", "angle_of_attack",
-                         "release_height", "spin") if n in numbers]  # fmt: skip
-    throw = eqx.tree_at(
-        lambda t: tuple(getattr(t, n) for n in names), base, tuple(numbers[n] for n in names)
-    ) if names else base  # fmt: skip
+    names = [n for n in THROW_FIELDS if n in numbers]
+    if names:
+        throw = eqx.tree_at(
+            lambda t: tuple(getattr(t, n) for n in names), base, tuple(numbers[n] for n in names)
+        )
+    else:
+        throw = base
     if "chi" in numbers:
         radius = design.reference_quantities().radius
         throw = eqx.tree_at(lambda t: t.spin, throw, numbers["chi"] * throw.speed / radius)

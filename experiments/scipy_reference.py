@@ -372,7 +372,7 @@ def main():
     y_lib = library_end_state(sol)
     t_lib = float(sol.end_time)
     print(
-        f"library Tsit5: flight time {t_lib:.4f} s, landing point "
+        f"library {options.solver}: flight time {t_lib:.4f} s, landing point "
         f"({y_lib[0]:+.4f}, {y_lib[1]:+.4f}, {y_lib[2]:+.2e}) m, steps {int(sol.steps)}, "
         f"wall {first:.2f} s (compile + run), {second:.3f} s (run)"
     )
@@ -401,7 +401,7 @@ def main():
     yf = library_end_state(sol_fine)
     t_fine = float(sol_fine.end_time)
     print(
-        f"library Tsit5 (rtol=atol=1e-10): flight time {t_fine:.6f} s, landing "
+        f"library {tight.solver} (rtol=atol=1e-10): flight time {t_fine:.6f} s, landing "
         f"({yf[0]:+.6f}, {yf[1]:+.6f}) m, steps {int(sol_fine.steps)}, run {run_fine:.2f} s"
     )
     print(
