@@ -29,14 +29,13 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .aero import element_loads, section_load_polynomial
+from .aero import element_loads
 
 _TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
 
 
-def _cosine_power_integrals(phi):
-    """``int_0^phi cos^n``, n = 0..5."""
-    s, c = jnp.sin(phi), jnp.cos(phi)
+def _cosine_power_integrals(phi, s, c):
+    """``int_0^phi cos^n``, n = 0..5, given ``s, c = sin(phi), cos(phi)``."""
     sin2 = 2.0 * s * c
     sin4 = 2.0 * sin2 * (c * c - s * s)
     return [
@@ -63,26 +62,21 @@ def _antiderivatives(p, a, b):
     ]
 
 
-def basis_moments(a, b):
-    """Revolution averages ``<f(x) cos^k(phi)>``, ``k = 0..3``, of the five load functions
-    ``f`` in ``(x^2, |x|, x |x|, x, sgn x)`` of ``x = a cos(phi) + b``, ``a >= 0``.
-
-    Returns ``(..., 4, 5)`` (``[k, f]``). Exact (no quadrature), finite gradients
-    everywhere. Averages weighted by odd powers of ``sin(phi)`` vanish (``x`` is even
-    in ``phi``) and ``sin^2 = 1 - cos^2``, so these are all the averages the loads need.
-    """
+def _basis_columns(a, b):
+    """`basis_moments` as nested lists ``[k][f]`` of arrays shaped like ``a``."""
     a, b = jnp.broadcast_arrays(jnp.asarray(a, dtype=float), jnp.asarray(b, dtype=float))
     # x > 0 for phi < phi_c, where a cos(phi_c) + b = 0; phi_c = pi (0) if x never changes
     # sign and is positive (negative).
     moving = a > 0.0
     ratio = jnp.where(moving, -b / jnp.where(moving, a, 1.0), -jnp.sign(b) * 2.0)
     crossing = jnp.abs(ratio) < 1.0 - _TANGENCY
-    phi_c = jnp.where(
-        crossing,
-        jnp.arccos(jnp.where(crossing, ratio, 0.0)),
-        jnp.where(ratio >= 0.0, 0.0, jnp.pi),
-    )
-    g_c = _antiderivatives(_cosine_power_integrals(phi_c), a, b)
+    inside = jnp.where(crossing, ratio, 0.0)
+    phi_c = jnp.where(crossing, jnp.arccos(inside), jnp.where(ratio >= 0.0, 0.0, jnp.pi))
+    # cos(phi_c) = ratio and sin(phi_c) = sqrt(1 - ratio^2) where x crosses zero; no sin
+    # or cos to evaluate.
+    sin_c = jnp.where(crossing, jnp.sqrt(1.0 - inside * inside), 0.0)
+    cos_c = jnp.where(crossing, inside, jnp.where(ratio >= 0.0, 1.0, -1.0))
+    g_c = _antiderivatives(_cosine_power_integrals(phi_c, sin_c, cos_c), a, b)
     g_pi = _antiderivatives(_HALF_TURN, a, b)
 
     def unsigned(j, k):
@@ -91,11 +85,21 @@ def basis_moments(a, b):
     def signed(j, k):
         return (2.0 * g_c[j][k] - g_pi[j][k]) / jnp.pi
 
-    rows = [
-        jnp.stack([unsigned(2, k), signed(1, k), signed(2, k), unsigned(1, k), signed(0, k)], -1)
-        for k in range(4)
+    return [
+        [unsigned(2, k), signed(1, k), signed(2, k), unsigned(1, k), signed(0, k)] for k in range(4)
     ]
-    return jnp.stack(rows, -2)
+
+
+def basis_moments(a, b):
+    """Revolution averages ``<f(x) cos^k(phi)>``, ``k = 0..3``, of the five load functions
+    ``f`` in ``(x^2, |x|, x |x|, x, sgn x)`` of ``x = a cos(phi) + b``, ``a >= 0``.
+
+    Returns ``(..., 4, 5)`` (``[k, f]``). Exact (no quadrature), finite gradients
+    everywhere. Averages weighted by odd powers of ``sin(phi)`` vanish (``x`` is even
+    in ``phi``) and ``sin^2 = 1 - cos^2``, so these are all the averages the loads need.
+    """
+    columns = _basis_columns(a, b)
+    return jnp.stack([jnp.stack(row, -1) for row in columns], -2)
 
 
 class DiskLoads(eqx.Module):
@@ -108,27 +112,26 @@ class DiskLoads(eqx.Module):
 class DiskGeometry(eqx.Module):
     """Per-element constants of the revolution average (built once per flight): each
     element's position along its chord ``p_t``, normal to it in the plane ``p_n``
-    (``d3 x t``) and out of the plane ``p_z``; ``c width / 2``; the sectional load
-    polynomials (`boomerang_jax.aero.section_load_polynomial`), normal and in-plane
-    stacked as ``[n, l, m, f]``."""
+    (``d3 x t``) and out of the plane ``p_z``; ``c width / 2``; its twist; the airfoil."""
 
     p_t: Float[Array, " n"]
     p_n: Float[Array, " n"]
     p_z: Float[Array, " n"]
     scale: Float[Array, " n"]
-    polynomials: Float[Array, "n 2 3 5"]
+    twist: Float[Array, " n"]
+    airfoil: object
 
 
 def disk_geometry(elements, airfoil) -> DiskGeometry:
     p, t = elements.position.reshape(-1, 3), elements.chord_dir.reshape(-1, 3)
     n = jnp.stack([-t[:, 1], t[:, 0], jnp.zeros_like(t[:, 0])], -1)  # d3 x t
-    normal, inplane = section_load_polynomial(airfoil, elements.twist.reshape(-1))
     return DiskGeometry(
         p_t=jnp.sum(p * t, -1),
         p_n=jnp.sum(p * n, -1),
         p_z=p[:, 2],
         scale=0.5 * (elements.chord * elements.width).reshape(-1),
-        polynomials=jnp.moveaxis(jnp.stack([normal, inplane]), 2, 0),
+        twist=elements.twist.reshape(-1),
+        airfoil=airfoil,
     )
 
 
@@ -137,12 +140,33 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega):
 
     With ``V_n = A cos(phi) + B`` (``A`` the in-plane speed, ``B = omega (d3 x p) . t =
     -omega p_n``), `basis_moments` ``<f cos^k>`` contracted with the sectional load
-    polynomials: ``C[n, l, m, k] = sum_f P_l[m, n, f] <f cos^k>_n`` for the normal
-    (``l = 0``) and in-plane (``l = 1``) loads, the ``V_z^m`` coefficient, ``k = 0..3``.
+    polynomials P (`boomerang_jax.aero.section_load_polynomial`):
+    ``C[l][m][k] = sum_f P_l[m, f] <f cos^k>`` for the normal (``l = 0``) and in-plane
+    (``l = 1``) loads, the ``V_z^m`` coefficient, ``k = 0..3``; nested lists of
+    per-element arrays (the normal ``m = 2`` entries are 0).
+
+    P is sparse and written out here (tests/test_averaging.py checks it against the
+    dense contraction). Per-element arrays with the small axes unrolled, not one
+    broadcast product: XLA's CPU fusion then recomputed the basis moments for every
+    output entry, and the averaged vector field cost 22 us per evaluation (1.6 us now,
+    with sin and cos of phi_c in algebraic form too).
     """
-    moments = basis_moments(speed_inplane + 0.0 * geometry.p_n, -omega * geometry.p_n)
-    # A broadcast product, not einsum: XLA's CPU dot with a batch axis is 2.5x slower here.
-    return jnp.sum(geometry.polynomials[:, :, :, None, :] * moments[:, None, None], axis=-1)
+    m = _basis_columns(speed_inplane + 0.0 * geometry.p_n, -omega * geometry.p_n)
+    foil, tau = geometry.airfoil, geometry.twist
+    cl0, cd0, kd = foil.cl0, foil.cd0, foil.cd_alpha2
+    cla = foil.cl_alpha + cd0
+    # basis f: 0 x^2, 1 |x|, 2 x|x|, 3 x, 4 sgn x
+    normal = [
+        [cl0 * m[k][0] + cla * tau * m[k][2] for k in range(4)],
+        [cla * m[k][1] for k in range(4)],
+        [0.0] * 4,
+    ]
+    inplane = [
+        [cl0 * tau * m[k][0] - (cd0 + kd * tau**2) * m[k][2] for k in range(4)],
+        [-2.0 * kd * tau * m[k][1] + cl0 * m[k][3] for k in range(4)],
+        [-kd * m[k][4] for k in range(4)],
+    ]
+    return [normal, inplane]
 
 
 def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, transverse_rate=None):
@@ -151,48 +175,47 @@ def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, tra
 
     The element's upflow is ``z = z0 + zc cos(phi) + zs sin(phi)``; averages weighted by
     odd powers of ``sin`` vanish and ``sin^2 = 1 - cos^2``, so ``<l w>`` for the weights
-    ``w = (1, cos, sin)`` are short sums of the ``C[.., m, k]``.
+    ``w = (1, cos, sin)`` are short sums of the ``C[l][m][k]``.
     """
     g = geometry
     if transverse_rate is None:
-        zc = zs = jnp.zeros_like(g.p_n)
+        zc = zs = 0.0
     else:
         w1, w2 = transverse_rate[0], transverse_rate[1]
         zc, zs = -(g.p_n * w1 - g.p_t * w2), -(g.p_n * w2 + g.p_t * w1)
     z0 = upflow
-    c = moments  # (n, l, m, k)
-    zc_, zs_ = zc[:, None], zs[:, None]
 
-    def term(m, k):
-        return c[:, :, m, k]
-
-    def weighted(k):
+    def weighted(c, k):
         """``<l cos^k>`` for ``l = sum_m C_m z^m`` (k = 0: the mean, 1: the cosine)."""
         return (
-            term(0, k)
-            + z0 * term(1, k)
-            + zc_ * term(1, k + 1)
-            + z0 * z0 * term(2, k)
-            + 2 * z0 * zc_ * term(2, k + 1)
-            + zc_ * zc_ * term(2, k + 2)
-            + zs_ * zs_ * (term(2, k) - term(2, k + 2))
+            c[0][k]
+            + z0 * c[1][k]
+            + zc * c[1][k + 1]
+            + z0 * z0 * c[2][k]
+            + 2 * z0 * zc * c[2][k + 1]
+            + zc * zc * c[2][k + 2]
+            + zs * zs * (c[2][k] - c[2][k + 2])
         )
 
-    mean, cosine = weighted(0), weighted(1)
-    sine = zs_ * (
-        term(1, 0)
-        - term(1, 2)
-        + 2 * z0 * (term(2, 0) - term(2, 2))
-        + 2 * zc_ * (term(2, 1) - term(2, 3))
+    def sine(c):
+        return zs * (
+            c[1][0] - c[1][2] + 2 * z0 * (c[2][0] - c[2][2]) + 2 * zc * (c[2][1] - c[2][3])
+        )
+
+    scale = air_density * g.scale
+    normal, inplane = moments
+    mean_n, cos_n, sin_n = (
+        scale * x for x in (weighted(normal, 0), weighted(normal, 1), sine(normal))
     )
-    scale = air_density * g.scale[:, None]
-    mean, cosine, sine = scale * mean, scale * cosine, scale * sine  # (n, l): l = normal, in-plane
-    force = jnp.stack([jnp.sum(cosine[:, 1]), jnp.sum(sine[:, 1]), jnp.sum(mean[:, 0])])
+    mean_i, cos_i, sin_i = (
+        scale * x for x in (weighted(inplane, 0), weighted(inplane, 1), sine(inplane))
+    )
+    force = jnp.stack([jnp.sum(cos_i), jnp.sum(sin_i), jnp.sum(mean_n)])
     moment = jnp.stack(
         [
-            jnp.sum(g.p_n * cosine[:, 0] + g.p_t * sine[:, 0] - g.p_z * sine[:, 1]),
-            jnp.sum(g.p_n * sine[:, 0] - g.p_t * cosine[:, 0] + g.p_z * cosine[:, 1]),
-            jnp.sum(-g.p_n * mean[:, 1]),
+            jnp.sum(g.p_n * cos_n + g.p_t * sin_n - g.p_z * sin_i),
+            jnp.sum(g.p_n * sin_n - g.p_t * cos_n + g.p_z * cos_i),
+            jnp.sum(-g.p_n * mean_i),
         ]
     )
     return DiskLoads(force=force, moment=moment)

@@ -17,9 +17,12 @@ attitude follows the gyroscopic equations of Sec. III with ``H = I33 omega d3``:
 
 Both use an explicit 5th-order Runge-Kutta pair with an embedded error estimate and an
 adaptive (integral) step-size controller: the problems are smooth and non-stiff. The
-default is Dopri5 (``solver``): on the paper's throw it takes 1425 steps where Tsit5
-takes 2200 and Dopri8 3716, for the same landing point to 3 mm (experiments/benchmark.py
-and README). Ground contact and the optional catch are
+default is Dopri5 (``solver``): on the paper's throw it takes 1439 steps where Tsit5
+takes 2093 and Dopri8 3857, landing 2.5, 3.1 and 0.1 mm from an rtol 1e-11 solve
+(experiments/benchmark.py and README). The state is integrated as one flat vector, and
+the time-accurate model's Runge-Kutta stages are written out (`boomerang_jax.solvers`):
+together 3x faster forward and 1.5-2x faster in reverse mode than diffrax's stage loop
+on the state pytree. Ground contact and the optional catch are
 continuous `diffrax.Event`s located by an optimistix Newton root finder, so the event
 time, and everything measured at it, is differentiable (without the root finder the
 event-time gradient would silently be zero).
@@ -30,9 +33,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import optimistix as optx
+from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Float
 
-from . import rotations
+from . import rotations, solvers
 from .aero import load_matrices, total_loads
 from .averaging import disk_geometry, element_moments, loads_from_moments
 from .throw import RigidBodyState
@@ -41,12 +45,14 @@ from .validation import DesignError
 
 MODELS = ("time-accurate", "averaged")
 SOLVERS = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5, "dopri8": dfx.Dopri8}
+UNROLLED = {"tsit5": solvers.Tsit5, "dopri5": solvers.Dopri5, "dopri8": solvers.Dopri8}
 
 
 class SimulationOptions(eqx.Module):
     """How to simulate a flight.
 
-    ``solver``: "dopri5" (default), "tsit5" or "dopri8" (diffrax).
+    ``solver``: "dopri5" (default), "tsit5" or "dopri8" (diffrax's tableaus; stages
+    written out for the time-accurate model, see ``unrolled``).
     Solver settings are static; ``air_density``, ``gravity`` and ``catch_point`` are
     differentiable leaves. ``catch``: stop at the first entry into the sphere of
     ``catch_radius`` about ``catch_point`` after ``catch_arm_time`` (the outbound leg);
@@ -78,6 +84,7 @@ class SimulationOptions(eqx.Module):
     launch_revolutions: int = eqx.field(static=True, default=2)
     adjoint: str = eqx.field(static=True, default="checkpointed")
     checkpoints: int | None = eqx.field(static=True, default=None)  # every step
+    unroll_stages: bool | None = eqx.field(static=True, default=None)  # by model
     air_density: Float[Array, ""] = eqx.field(
         converter=lambda x: jnp.asarray(x, dtype=float), default=SEA_LEVEL_AIR_DENSITY
     )
@@ -115,6 +122,17 @@ class SimulationOptions(eqx.Module):
         if self.n_save is not None:
             return self.n_save
         return 4001 if self.model == "time-accurate" else 401
+
+    @property
+    def unrolled(self) -> bool:
+        """``unroll_stages``, or its default for the model: written-out Runge-Kutta stages
+        (`boomerang_jax.solvers`) for the time-accurate model, whose small vector field
+        and thousands of steps make diffrax's stage loop the larger cost; diffrax's loop
+        for the averaged one, whose larger field written out seven times compiled 4x
+        slower (53 s against 13 s for a gradient) and ran no faster."""
+        if self.unroll_stages is not None:
+            return self.unroll_stages
+        return self.model == "time-accurate"
 
     @property
     def checkpoint_count(self) -> int:
@@ -237,11 +255,18 @@ def gyroscope_field(t, y: GyroState, p: FlightParameters) -> GyroState:
 
     moment_0, linear = jax.linearize(lambda rate: loads(rate).moment[:2], jnp.zeros(2))
     jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(2))
-    turn = jnp.array([[0.0, -1.0], [1.0, 0.0]])
-    rate = jnp.linalg.solve(spin_inertia * y.spin * jnp.eye(2) - turn @ jacobian, turn @ moment_0)
+    # (I33 omega 1 - S J) w = S M_perp(0) with S = [[0, -1], [1, 0]], solved explicitly
+    # (a LAPACK call per evaluation cost more than the rest of the 2x2 algebra).
+    h = spin_inertia * y.spin
+    a11, a12 = h + jacobian[1, 0], jacobian[1, 1]
+    a21, a22 = -jacobian[0, 0], h - jacobian[0, 1]
+    r1, r2 = -moment_0[1], moment_0[0]
+    det = a11 * a22 - a12 * a21
+    rate = jnp.stack([r1 * a22 - a12 * r2, a11 * r2 - a21 * r1]) / det
     averaged = loads(rate)
-    frame = jnp.stack([d1, d2, d3], axis=1)
-    force, moment = frame @ averaged.force, frame @ averaged.moment
+    f, m = averaged.force, averaged.moment
+    force = f[0] * d1 + f[1] * d2 + f[2] * d3
+    moment = m[0] * d1 + m[1] * d2 + m[2] * d3
     axial = jnp.dot(moment, d3)
     axis_dot = (moment - axial * d3) / (spin_inertia * y.spin)
     axis_dot = axis_dot - (jnp.dot(y.axis, y.axis) - 1.0) * y.axis
@@ -271,16 +296,16 @@ def initial_state(throw, model: str):
     )
 
 
-def _events(options):
+def _events(options, unravel):
     def ground(t, y, args, **kwargs):
-        return jnp.where(t > options.ground_arm_time, y.position[2], 1.0)
+        return jnp.where(t > options.ground_arm_time, unravel(y).position[2], 1.0)
 
     def catch(t, y, args, **kwargs):
-        gap = jnp.linalg.norm(y.position - options.catch_point) - options.catch_radius
+        gap = jnp.linalg.norm(unravel(y).position - options.catch_point) - options.catch_radius
         return jnp.where(t > options.catch_arm_time, gap, 1.0)
 
     def spin_lost(t, y, args, **kwargs):
-        return jnp.abs(y.spin) - options.min_spin
+        return jnp.abs(unravel(y).spin) - options.min_spin
 
     conditions = {"ground": ground, "catch": catch, "spin lost": spin_lost}
     return dfx.Event(
@@ -311,7 +336,14 @@ def solve(
     if params is None:
         params = flight_parameters(design, throw, options)
     field = rigid_body_field if options.model == "time-accurate" else gyroscope_field
-    y0 = initial_state(throw, options.model)
+    # The solver works on the state as one flat vector: per-leaf bookkeeping (stage sums,
+    # error norm, step selection, interpolation, checkpoints) made the time-accurate
+    # solve 2x slower with the state as a pytree of four arrays.
+    y0, unravel = ravel_pytree(initial_state(throw, options.model))
+
+    def flat_field(t, y, args):
+        return ravel_pytree(field(t, unravel(y), args))[0]
+
     grid = jnp.linspace(0.0, options.t_max, options.save_count)
     period = 2.0 * jnp.pi / throw.spin
     per_revolution = 48 if options.model == "time-accurate" else 8  # averaged: smooth
@@ -326,8 +358,8 @@ def solve(
     else:
         adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(field),
-        SOLVERS[options.solver](),
+        dfx.ODETerm(flat_field),
+        (UNROLLED if options.unrolled else SOLVERS)[options.solver](),
         t0=0.0,
         t1=options.t_max,
         dt0=1e-3 if options.model == "averaged" else 1e-4,
@@ -337,7 +369,7 @@ def solve(
         # The plain I controller: a PI controller (pcoeff 0.3, icoeff 0.4) took 13% fewer
         # steps but its finite differences strayed 0.4% from the gradients.
         stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol),
-        event=_events(options),
+        event=_events(options, unravel),
         max_steps=options.steps_limit,
         adjoint=adjoint,
         throw=False,
@@ -346,11 +378,11 @@ def solve(
     (grid_ys, launch_ys, end_ys) = sol.ys
     return Solution(
         grid_times=grid_ts,
-        grid_states=grid_ys,
+        grid_states=jax.vmap(unravel)(grid_ys),
         launch_times=launch_ts,
-        launch_states=launch_ys,
+        launch_states=jax.vmap(unravel)(launch_ys),
         end_time=end_ts[-1],
-        end_state=jax.tree_util.tree_map(lambda x: x[-1], end_ys),
+        end_state=unravel(end_ys[-1]),
         event_mask=sol.event_mask,
         result=sol.result,
         steps=sol.stats["num_steps"],

@@ -35,6 +35,28 @@ def test_basis_moments_equal_dense_numerical_averages():
             np.testing.assert_allclose(moments[k], expected, atol=2e-5)
 
 
+def test_element_moments_are_the_section_polynomials_contracted_with_the_basis(tri_blade):
+    """`element_moments` writes out the sparse sectional-load polynomials: it equals the
+    dense contraction ``sum_f P_l[m, f] <f cos^k>`` of `aero.section_load_polynomial`
+    with `basis_moments`, element by element (twisted elements, reverse flow included)."""
+    from boomerang_jax.aero import section_load_polynomial
+
+    elements = tri_blade.elements(4)
+    twist = jnp.linspace(-0.1, 0.15, elements.twist.size).reshape(elements.twist.shape)
+    elements = eqx.tree_at(lambda e: e.twist, elements, twist)
+    geometry = av.disk_geometry(elements, tri_blade.airfoil)
+    for speed, omega in [(25.0, 80.0), (10.0, -90.0)]:
+        moments = av.element_moments(geometry, speed, omega)
+        basis = av.basis_moments(speed + 0.0 * geometry.p_n, -omega * geometry.p_n)
+        for l, polynomial in enumerate(section_load_polynomial(tri_blade.airfoil, geometry.twist)):
+            dense = jnp.einsum("mnf,nkf->mkn", polynomial, basis)
+            for m in range(3):
+                for k in range(4):
+                    np.testing.assert_allclose(
+                        moments[l][m][k] + 0.0 * geometry.p_n, dense[m, k], rtol=1e-12, atol=1e-12
+                    )
+
+
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade"])
 def test_exact_average_equals_brute_force_quadrature(name):
     """With a transverse (precession) rate the elements are put in the CG plane: the

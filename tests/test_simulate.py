@@ -250,12 +250,16 @@ GRADIENT_LEAVES = [
 @pytest.mark.parametrize("model", sim.MODELS)
 def test_outcome_gradients_match_finite_differences(paper, model):
     """Landing point, flight time, max height, closest approach: reverse mode (every step
-    checkpointed) against central differences, at rtol 1e-10 (1e-3 relative). Tsit5:
-    with Dopri5 the differences themselves scatter by ~2% on this sensitive flight (its
-    step sequence shifts with the parameters), so the default solver's gradients are
-    checked against Tsit5's instead, below."""
+    checkpointed) against central differences (1e-3 relative). Tsit5: with Dopri5 the
+    differences themselves scatter by ~2% on this sensitive flight (its step sequence
+    shifts with the parameters), so the default solver's gradients are checked against
+    Tsit5's instead, below. Reverse mode differentiates the discrete solve with its step
+    sizes held fixed, which converges to the derivative as the tolerance shrinks: for the
+    time-accurate flight d(landing x)/d(spin) is 0.25% off at rtol 1e-10 and 1e-5 off at
+    rtol 1e-12, so that model is checked at 1e-12."""
     design, throw = paper
-    options = sim.SimulationOptions(model=model, solver="tsit5", **TIGHT)
+    tolerance = TIGHT if model == "averaged" else dict(rtol=1e-12, atol=1e-12, max_steps=100000)
+    options = sim.SimulationOptions(model=model, solver="tsit5", **tolerance)
     _check_gradients(_outcomes(options), design, throw, GRADIENT_LEAVES, 1e-3)
 
 
@@ -372,3 +376,40 @@ def test_release_state_geometry():
         assert hand * jnp.dot(b3, left) > 0
         np.testing.assert_allclose(state.omega, [0, 0, hand * 80.0])
         np.testing.assert_allclose(jnp.linalg.norm(v), 20.0)
+
+
+@pytest.mark.parametrize("name", ["dopri5", "tsit5"])
+def test_unrolled_solver_is_diffraxs_runge_kutta_step_for_step(paper, name):
+    """`boomerang_jax.solvers` writes out the stages of diffrax's own tableau: with fixed
+    steps the two agree to rounding (dense output included); adaptive, both are as far
+    from a tight solution as each other."""
+    from boomerang_jax import solvers
+
+    design, throw = paper
+    params = sim.flight_parameters(design, throw, sim.SimulationOptions())
+    y0 = throw.release_state()
+    ts = jnp.linspace(0.0, 0.3, 37)
+
+    def run(solver, controller, t1=0.3):
+        return dfx.diffeqsolve(
+            dfx.ODETerm(sim.rigid_body_field), solver, 0.0, t1, 1e-4, y0, params,
+            saveat=dfx.SaveAt(ts=ts), stepsize_controller=controller, max_steps=20000,
+        )  # fmt: skip
+
+    def largest_difference(x, y):
+        leaves = jax.tree_util.tree_leaves
+        return max(
+            float(jnp.max(jnp.abs(a - b))) for a, b in zip(leaves(x), leaves(y), strict=True)
+        )
+
+    pair = (getattr(solvers, name.capitalize()), getattr(dfx, name.capitalize()))
+    fixed = [run(s(), dfx.ConstantStepSize()) for s in pair]
+    assert largest_difference(fixed[0].ys, fixed[1].ys) < 1e-11
+    # Adaptive: rounding moves the accepted steps, so the runs differ by about the
+    # solver's own error, measured against a 100x tighter diffrax run.
+    adaptive = [run(s(), dfx.PIDController(rtol=1e-9, atol=1e-9)) for s in pair]
+    reference = run(pair[1](), dfx.PIDController(rtol=1e-11, atol=1e-11))
+    errors = [largest_difference(x.ys, reference.ys) for x in adaptive]
+    assert errors[0] <= 3.0 * errors[1], errors
+    steps = [int(s.stats["num_steps"]) for s in adaptive]
+    assert abs(steps[0] - steps[1]) <= 0.05 * steps[1]
