@@ -7,7 +7,9 @@ and the same time-accurate model in plain NumPy + SciPy (`scipy_reference.py`).
 All times are medians over repeats, after compilation, on whatever machine runs this
 (it prints the JAX device). The workload is the paper's Fig. 42 throw of the built-in
 V-boomerang at the default solver tolerance; batches scatter speed, spin, inclination,
-elevation and aim around it.
+elevation and aim around it. The last rows time single calls inside one compiled loop
+(no dispatch): each vector field, and one time-accurate Dopri5 step with its VJP,
+against the gradient's cost per step (``--no-kernels`` skips them).
 """
 
 import argparse
@@ -105,6 +107,59 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
     return out
 
 
+def kernel_costs(design, throw, evaluations=20000, batch=256):
+    """Microseconds per call, inside one compiled loop of ``evaluations`` calls (so no
+    dispatch): each model's vector field (single, and per throw in a vmapped batch), and
+    one written-out Dopri5 step of the time-accurate model with and without its VJP."""
+    import diffrax as dfx
+    from jax.flatten_util import ravel_pytree
+
+    from boomerang_jax import solvers
+
+    def per_call(function, state, params, count):
+        @jax.jit
+        def loop(state, params):
+            def body(_, y):
+                return jax.tree_util.tree_map(lambda a, b: a + 1e-9 * b, y, function(y, params))
+
+            return jax.lax.fori_loop(0, count, body, state)
+
+        jax.block_until_ready(loop(state, params))
+        return min(median_time(lambda: loop(state, params), 3) for _ in range(3)) / count * 1e6
+
+    spread = 1 + 0.01 * jnp.linspace(-1.0, 1.0, batch)  # a batch of nearby states
+    out = {}
+    for model, key, field in [
+        ("time-accurate", "time_accurate", sim.rigid_body_field),
+        ("averaged", "averaged", sim.gyroscope_field),
+    ]:
+        params = sim.flight_parameters(design, throw, sim.SimulationOptions(model=model))
+        y0 = sim.initial_state(throw, model)
+        call = lambda y, p, field=field: field(0.0, y, p)  # noqa: E731
+        out[f"{key}_field_us"] = per_call(call, y0, params, evaluations)
+        ys = jax.tree_util.tree_map(lambda x: x * spread.reshape((-1,) + (1,) * x.ndim), y0)
+        batched_call = jax.vmap(call, in_axes=(0, None))
+        count = max(1, evaluations // 100)
+        out[f"{key}_field_batched_us_per_throw"] = per_call(batched_call, ys, params, count) / batch
+
+    params = sim.flight_parameters(design, throw, sim.SimulationOptions())
+    y0, unravel = ravel_pytree(sim.initial_state(throw, "time-accurate"))
+    term = dfx.ODETerm(lambda t, y, p: ravel_pytree(sim.rigid_body_field(t, unravel(y), p))[0])
+    solver = solvers.Dopri5()
+    f0 = solver.init(term, 0.0, 2e-3, y0, params)
+
+    def step(y, p):
+        return solver.step(term, 0.0, 2e-3, y, p, f0, False)[0]
+
+    def step_and_vjp(y, p):
+        value, pullback = jax.vjp(step, y, p)
+        return pullback(value)[0]
+
+    out["time_accurate_step_us"] = per_call(step, y0, params, evaluations // 5)
+    out["time_accurate_step_with_vjp_us"] = per_call(step_and_vjp, y0, params, evaluations // 5)
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -115,6 +170,9 @@ def main():
         help="Monte-Carlo sizes to time (none: skip)",
     )  # fmt: skip
     parser.add_argument("--mc-chunk", type=int, default=1000, help="Monte-Carlo chunk size")
+    parser.add_argument(
+        "--no-kernels", action="store_true", help="skip the per-call vector field and step costs"
+    )
     args = parser.parse_args()
 
     design = bj.load_design("vassberg_v")
@@ -168,6 +226,8 @@ def main():
 
     if args.mc_sizes:
         results.update(montecarlo_throughput(design, args.mc_sizes, args.mc_chunk))
+    if not args.no_kernels:
+        results.update(kernel_costs(design, throw))
 
     results.update(
         compile_s=results["time_accurate_compile_s"],
@@ -213,6 +273,19 @@ def main():
          f"{r['time_accurate_grad_over_forward']:.1f}x"),
         ("gradient / forward, averaged", f"{r['averaged_grad_over_forward']:.1f}x"),
     ]  # fmt: skip
+    us = lambda x: f"{x:.3g} us"  # noqa: E731
+    kernels = {
+        "time_accurate_field_us": "time-accurate vector field, per call",
+        "time_accurate_field_batched_us_per_throw": "time-accurate field, batched, per throw",
+        "averaged_field_us": "averaged vector field, per call",
+        "averaged_field_batched_us_per_throw": "averaged field, batched, per throw",
+        "time_accurate_step_us": "time-accurate Dopri5 step",
+        "time_accurate_step_with_vjp_us": "time-accurate Dopri5 step and its VJP",
+    }
+    rows += [(label, us(r[k])) for k, label in kernels.items() if k in r]
+    if "time_accurate_step_us" in r:
+        per_step = r["time_accurate_grad_s"] / r["time_accurate_steps"] * 1e6
+        rows.append(("time-accurate gradient per step (diffrax's adjoint)", us(per_step)))
     for k, v in r.items():
         if k.startswith("montecarlo_") and k.endswith("_per_second"):
             rows.append((k.removeprefix("montecarlo_").replace("_", " "), f"{v:.0f}"))
