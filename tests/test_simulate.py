@@ -379,7 +379,7 @@ def test_release_state_geometry():
 
 
 @pytest.mark.parametrize("name", ["dopri5", "tsit5"])
-def test_unrolled_solver_is_diffraxs_runge_kutta_step_for_step(paper, name):
+def test_unrolled_solver_matches_diffraxs_runge_kutta(paper, name):
     """`boomerang_jax.solvers` writes out the stages of diffrax's own tableau: with fixed
     steps the two agree to rounding (dense output included); adaptive, both are as far
     from a tight solution as each other."""
