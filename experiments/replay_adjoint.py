@@ -17,8 +17,8 @@ state) and the times of forward, diffrax gradient and replay gradient (medians a
 compilation).
 """
 
-import statistics
-import time
+import sys
+from pathlib import Path
 
 import jax
 
@@ -34,17 +34,11 @@ from boomerang_jax import simulate as sim  # noqa: E402
 from boomerang_jax import solvers  # noqa: E402
 from boomerang_jax.throw import paper_throw  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).parent))
+from benchmark import median_time  # noqa: E402
+
 END_TIME = 2.9  # s, just before the paper's throw lands
 MAX_STEPS = 16384
-
-
-def median_time(function, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(function())
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main():
