@@ -268,7 +268,7 @@ def gyroscope_field(t, y: GyroState, p: FlightParameters) -> GyroState:
     force = f[0] * d1 + f[1] * d2 + f[2] * d3
     moment = m[0] * d1 + m[1] * d2 + m[2] * d3
     axial = jnp.dot(moment, d3)
-    axis_dot = (moment - axial * d3) / (spin_inertia * y.spin)
+    axis_dot = (moment - axial * d3) / h
     axis_dot = axis_dot - (jnp.dot(y.axis, y.axis) - 1.0) * y.axis
     phi_dot = _precession_rate(d3, axis_dot)
     return GyroState(
@@ -294,6 +294,21 @@ def initial_state(throw, model: str):
         spin=release.omega[2],
         azimuth=psi,
     )
+
+
+def flat_problem(throw, model: str):
+    """The model's vector field and release state on one flat vector: ``(term, y0,
+    unravel)``, ``unravel`` turning a flat state back into the model's state pytree
+    (`RigidBodyState` or `GyroState`). The solvers work on the flat vector: per-leaf
+    bookkeeping (stage sums, error norm, step selection, interpolation, checkpoints) made
+    the time-accurate solve 2x slower with the state as a pytree of four arrays."""
+    field = rigid_body_field if model == "time-accurate" else gyroscope_field
+    y0, unravel = ravel_pytree(initial_state(throw, model))
+
+    def flat_field(t, y, args):
+        return ravel_pytree(field(t, unravel(y), args))[0]
+
+    return dfx.ODETerm(flat_field), y0, unravel
 
 
 def _events(options, unravel):
@@ -335,15 +350,7 @@ def solve(
     """Integrate one flight of ``design`` thrown as ``throw`` (no validation, traceable)."""
     if params is None:
         params = flight_parameters(design, throw, options)
-    field = rigid_body_field if options.model == "time-accurate" else gyroscope_field
-    # The solver works on the state as one flat vector: per-leaf bookkeeping (stage sums,
-    # error norm, step selection, interpolation, checkpoints) made the time-accurate
-    # solve 2x slower with the state as a pytree of four arrays.
-    y0, unravel = ravel_pytree(initial_state(throw, options.model))
-
-    def flat_field(t, y, args):
-        return ravel_pytree(field(t, unravel(y), args))[0]
-
+    term, y0, unravel = flat_problem(throw, options.model)
     grid = jnp.linspace(0.0, options.t_max, options.save_count)
     period = 2.0 * jnp.pi / throw.spin
     per_revolution = 48 if options.model == "time-accurate" else 8  # averaged: smooth
@@ -358,7 +365,7 @@ def solve(
     else:
         adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(flat_field),
+        term,
         (UNROLLED if options.unrolled else SOLVERS)[options.solver](),
         t0=0.0,
         t1=options.t_max,

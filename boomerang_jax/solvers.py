@@ -63,8 +63,6 @@ class _UnrolledERK(dfx.AbstractAdaptiveSolver):
         else:
             f0 = terms.vf(t0, y0, args)
         ks = [terms.prod(f0, control)]
-        f_last = f0
-        y_stage = y0
         for a_row, c in zip(tableau.a_lower, tableau.c, strict=True):
             y_stage = _linear_combination(a_row, ks, y0)
             f_last = terms.vf(t0 + c * dt, y_stage, args)

@@ -111,9 +111,6 @@ def kernel_costs(design, throw, evaluations=20000, batch=256):
     """Microseconds per call, inside one compiled loop of ``evaluations`` calls (so no
     dispatch): each model's vector field (single, and per throw in a vmapped batch), and
     one written-out Dopri5 step of the time-accurate model with and without its VJP."""
-    import diffrax as dfx
-    from jax.flatten_util import ravel_pytree
-
     from boomerang_jax import solvers
 
     def per_call(function, state, params, count):
@@ -143,8 +140,7 @@ def kernel_costs(design, throw, evaluations=20000, batch=256):
         out[f"{key}_field_batched_us_per_throw"] = per_call(batched_call, ys, params, count) / batch
 
     params = sim.flight_parameters(design, throw, sim.SimulationOptions())
-    y0, unravel = ravel_pytree(sim.initial_state(throw, "time-accurate"))
-    term = dfx.ODETerm(lambda t, y, p: ravel_pytree(sim.rigid_body_field(t, unravel(y), p))[0])
+    term, y0, _ = sim.flat_problem(throw, "time-accurate")
     solver = solvers.Dopri5()
     f0 = solver.init(term, 0.0, 2e-3, y0, params)
 

@@ -45,13 +45,10 @@ def main():
     design = bj.load_design("vassberg_v")
     throw = paper_throw(design)
     params = sim.flight_parameters(design, throw, sim.SimulationOptions())
-    y0, unravel_state = ravel_pytree(sim.initial_state(throw, "time-accurate"))
+    term, y0, _ = sim.flat_problem(throw, "time-accurate")
     dynamic, static = eqx.partition(params, eqx.is_inexact_array)
     p0, unravel_params = ravel_pytree(dynamic)
     build = lambda p: eqx.combine(unravel_params(p), static)  # noqa: E731
-    term = dfx.ODETerm(
-        lambda t, y, args: ravel_pytree(sim.rigid_body_field(t, unravel_state(y), args))[0]
-    )
     solver = solvers.Dopri5()
 
     def solve(p, y, saveat):
