@@ -16,9 +16,9 @@ and then updates ``lambda_i <- max(0, lambda_i + mu g_i)``; with one round and
 
 Both are deterministic, record a `History` (objective, penalised loss, largest
 constraint violation and the free numbers at every iteration) and can show a progress
-bar on stderr. Gradients are reverse mode through the whole simulation (diffrax's
-checkpointed adjoint); optimistix asks for a linearisation, so `bfgs` hands it the
-reverse-mode gradient through a custom JVP rule.
+bar on stderr. Gradients are reverse mode through the whole simulation (the model's
+default adjoint, `SimulationOptions.adjoint_method`); optimistix asks for a
+linearisation, so `bfgs` hands it the reverse-mode gradient through a custom JVP rule.
 """
 
 import sys

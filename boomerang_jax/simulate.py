@@ -26,17 +26,22 @@ on the state pytree. Ground contact and the optional catch are
 continuous `diffrax.Event`s located by an optimistix Newton root finder, so the event
 time, and everything measured at it, is differentiable (without the root finder the
 event-time gradient would silently be zero).
+
+Reverse-mode gradients: the time-accurate model replays its recorded steps backward
+(`boomerang_jax.adjoint`), the averaged model uses diffrax's checkpointed adjoint
+(`SimulationOptions.adjoint_method` says why); both give the same gradient to rounding.
 """
 
 import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Float
 
-from . import rotations, solvers
+from . import adjoint, rotations, solvers
 from .aero import load_matrices, total_loads
 from .averaging import disk_geometry, element_moments, loads_from_moments
 from .throw import RigidBodyState
@@ -44,6 +49,7 @@ from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
 from .validation import DesignError
 
 MODELS = ("time-accurate", "averaged")
+ADJOINTS = ("replay", "checkpointed", "forward")
 SOLVERS = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5, "dopri8": dfx.Dopri8}
 UNROLLED = {"tsit5": solvers.Tsit5, "dopri5": solvers.Dopri5, "dopri8": solvers.Dopri8}
 
@@ -59,8 +65,11 @@ class SimulationOptions(eqx.Module):
     the ground event is armed after ``ground_arm_time`` (a release from ground level).
     The spin-averaged model also stops when the spin falls below ``min_spin`` (rad/s):
     the gyroscopic approximation needs spin much faster than the precession.
-    ``adjoint``: "checkpointed" (reverse mode storing ``checkpoints`` steps, by default
-    every step up to ``max_steps``) or "forward" (forward mode, for a few parameters).
+    ``adjoint`` (see ``adjoint_method``): "replay" (reverse mode replaying the recorded
+    steps, `boomerang_jax.adjoint`), "checkpointed" (diffrax's reverse mode storing
+    ``checkpoints`` steps, by default every step up to ``max_steps``) or "forward"
+    (forward mode, for a few parameters). "replay" and "checkpointed" give the same
+    gradients to rounding.
     Fewer checkpoints than steps makes diffrax recompute stretches of the adaptive solve,
     and the recomputation need not retrace the same steps: with 4096 checkpoints and
     ~14000 steps the landing-point gradient was 0.4% off its finite difference, as
@@ -82,7 +91,7 @@ class SimulationOptions(eqx.Module):
     ground_arm_time: float = eqx.field(static=True, default=0.05)
     min_spin: float = eqx.field(static=True, default=5.0)
     launch_revolutions: int = eqx.field(static=True, default=2)
-    adjoint: str = eqx.field(static=True, default="checkpointed")
+    adjoint: str | None = eqx.field(static=True, default=None)  # by model
     checkpoints: int | None = eqx.field(static=True, default=None)  # every step
     unroll_stages: bool | None = eqx.field(static=True, default=None)  # by model
     air_density: Float[Array, ""] = eqx.field(
@@ -100,8 +109,8 @@ class SimulationOptions(eqx.Module):
             raise DesignError(f"model = {self.model!r}; allowed: {', '.join(MODELS)}")
         if self.solver not in SOLVERS:
             raise DesignError(f"solver = {self.solver!r}; allowed: {', '.join(SOLVERS)}")
-        if self.adjoint not in ("checkpointed", "forward"):
-            raise DesignError(f"adjoint = {self.adjoint!r}; allowed: 'checkpointed', 'forward'")
+        if self.adjoint is not None and self.adjoint not in ADJOINTS:
+            raise DesignError(f"adjoint = {self.adjoint!r}; allowed: {', '.join(ADJOINTS)}")
         for name in ("rtol", "atol", "t_max", "catch_radius"):
             if not getattr(self, name) > 0:
                 raise DesignError(f"{name} = {getattr(self, name)!r} must be > 0")
@@ -135,6 +144,18 @@ class SimulationOptions(eqx.Module):
         return self.model == "time-accurate"
 
     @property
+    def adjoint_method(self) -> str:
+        """``adjoint``, or its default for the model, the faster one measured
+        (`experiments/benchmark.py`, three runs, README): "replay" for the time-accurate
+        model (thousands of small steps; the paper throw's landing-point gradient in
+        26-32 ms against diffrax's 62-110 ms), "checkpointed" for the averaged one
+        (19 steps, each a large vector field whose written-out step VJP XLA compiles
+        badly: 5.4-6.3 ms against the replay's 12.5-14.7 ms)."""
+        if self.adjoint is not None:
+            return self.adjoint
+        return "replay" if self.model == "time-accurate" else "checkpointed"
+
+    @property
     def checkpoint_count(self) -> int:
         """``checkpoints``, or its default for the model."""
         return self.steps_limit if self.checkpoints is None else self.checkpoints
@@ -159,6 +180,7 @@ class FlightParameters(eqx.Module):
     wind: object
     air_density: Float[Array, ""]
     gravity: Float[Array, ""]
+    catch_point: Float[Array, "3"]  # for the catch event
     abs_eps: float = eqx.field(static=True)
     # Optional extra moment about the CG, earth frame: ``f(t, state) -> (3,)`` N m (tests
     # apply a gravity-top torque with it).
@@ -179,6 +201,7 @@ def flight_parameters(design, throw, options) -> FlightParameters:
         wind=throw.wind,
         air_density=options.air_density,
         gravity=options.gravity,
+        catch_point=options.catch_point,
         abs_eps=options.abs_eps,
     )
 
@@ -311,22 +334,25 @@ def flat_problem(throw, model: str):
     return dfx.ODETerm(flat_field), y0, unravel
 
 
-def _events(options, unravel):
+def _event_conditions(options, unravel):
+    """The terminating events' condition functions (``args``: `FlightParameters`), in the
+    order of `SimulationOptions.event_names`."""
+
     def ground(t, y, args, **kwargs):
         return jnp.where(t > options.ground_arm_time, unravel(y).position[2], 1.0)
 
     def catch(t, y, args, **kwargs):
-        gap = jnp.linalg.norm(unravel(y).position - options.catch_point) - options.catch_radius
+        gap = jnp.linalg.norm(unravel(y).position - args.catch_point) - options.catch_radius
         return jnp.where(t > options.catch_arm_time, gap, 1.0)
 
     def spin_lost(t, y, args, **kwargs):
         return jnp.abs(unravel(y).spin) - options.min_spin
 
     conditions = {"ground": ground, "catch": catch, "spin lost": spin_lost}
-    return dfx.Event(
-        tuple(conditions[name] for name in options.event_names),
-        root_finder=optx.Newton(rtol=1e-10, atol=1e-10),
-    )
+    return tuple(conditions[name] for name in options.event_names)
+
+
+EVENT_ROOT_FINDER = optx.Newton(rtol=1e-10, atol=1e-10)
 
 
 class Solution(eqx.Module):
@@ -351,46 +377,56 @@ def solve(
     if params is None:
         params = flight_parameters(design, throw, options)
     term, y0, unravel = flat_problem(throw, options.model)
-    grid = jnp.linspace(0.0, options.t_max, options.save_count)
+    grid = np.linspace(0.0, options.t_max, options.save_count)
     period = 2.0 * jnp.pi / throw.spin
     per_revolution = 48 if options.model == "time-accurate" else 8  # averaged: smooth
     n_launch = per_revolution * options.launch_revolutions
     # Midpoints of equal intervals over whole revolutions: the mean over the window.
     launch = period * options.launch_revolutions * (jnp.arange(n_launch) + 0.5) / n_launch
-    saveat = dfx.SaveAt(
-        subs=[dfx.SubSaveAt(ts=grid), dfx.SubSaveAt(ts=launch), dfx.SubSaveAt(t1=True)]
-    )
-    if options.adjoint == "forward":
-        adjoint = dfx.ForwardMode()
+    solver = (UNROLLED if options.unrolled else SOLVERS)[options.solver]()
+    dt0 = 1e-3 if options.model == "averaged" else 1e-4
+    # The plain I controller: a PI controller (pcoeff 0.3, icoeff 0.4) took 13% fewer
+    # steps but its finite differences strayed 0.4% from the gradients.
+    controller = dfx.PIDController(rtol=options.rtol, atol=options.atol)
+    conditions = _event_conditions(options, unravel)
+    if options.adjoint_method == "replay":
+        solve_replayed = adjoint.replay_solver(
+            term, solver, SOLVERS[options.solver].tableau, t_max=options.t_max, dt0=dt0,
+            controller=controller, conditions=conditions, root_finder=EVENT_ROOT_FINDER,
+            max_steps=options.steps_limit, fixed_ts=(grid,),
+        )  # fmt: skip
+        out = solve_replayed(params, y0, (launch,))
+        end_time, end_y, event_mask = out.end_time, out.end_state, out.event_mask
+        # As diffrax reports them: inf for the times after the end.
+        grid_ts, launch_ts = (jnp.where(ts <= end_time, ts, jnp.inf) for ts in (grid, launch))
+        (grid_ys,), (launch_ys,) = out.fixed_ys, out.moving_ys
+        result, steps = out.result, out.steps
     else:
-        adjoint = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
-    sol = dfx.diffeqsolve(
-        term,
-        (UNROLLED if options.unrolled else SOLVERS)[options.solver](),
-        t0=0.0,
-        t1=options.t_max,
-        dt0=1e-3 if options.model == "averaged" else 1e-4,
-        y0=y0,
-        args=params,
-        saveat=saveat,
-        # The plain I controller: a PI controller (pcoeff 0.3, icoeff 0.4) took 13% fewer
-        # steps but its finite differences strayed 0.4% from the gradients.
-        stepsize_controller=dfx.PIDController(rtol=options.rtol, atol=options.atol),
-        event=_events(options, unravel),
-        max_steps=options.steps_limit,
-        adjoint=adjoint,
-        throw=False,
-    )
-    (grid_ts, launch_ts, end_ts) = sol.ts
-    (grid_ys, launch_ys, end_ys) = sol.ys
+        if options.adjoint_method == "forward":
+            adjoint_ = dfx.ForwardMode()
+        else:
+            adjoint_ = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
+        saveat = dfx.SaveAt(
+            subs=[dfx.SubSaveAt(ts=grid), dfx.SubSaveAt(ts=launch), dfx.SubSaveAt(t1=True)]
+        )
+        sol = dfx.diffeqsolve(
+            term, solver, t0=0.0, t1=options.t_max, dt0=dt0, y0=y0, args=params,
+            saveat=saveat, stepsize_controller=controller,
+            event=dfx.Event(conditions, root_finder=EVENT_ROOT_FINDER),
+            max_steps=options.steps_limit, adjoint=adjoint_, throw=False,
+        )  # fmt: skip
+        (grid_ts, launch_ts, end_ts) = sol.ts
+        (grid_ys, launch_ys, end_ys) = sol.ys
+        end_time, end_y, event_mask = end_ts[-1], end_ys[-1], sol.event_mask
+        result, steps = sol.result, sol.stats["num_steps"]
     return Solution(
         grid_times=grid_ts,
         grid_states=jax.vmap(unravel)(grid_ys),
         launch_times=launch_ts,
         launch_states=jax.vmap(unravel)(launch_ys),
-        end_time=end_ts[-1],
-        end_state=unravel(end_ys[-1]),
-        event_mask=sol.event_mask,
-        result=sol.result,
-        steps=sol.stats["num_steps"],
+        end_time=end_time,
+        end_state=unravel(end_y),
+        event_mask=event_mask,
+        result=result,
+        steps=steps,
     )

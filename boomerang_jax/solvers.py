@@ -11,7 +11,8 @@ fuses, and its reverse pass is a plain VJP of that code. The arithmetic is the s
 (tests/test_simulate.py checks it against diffrax's own Dopri5 and Tsit5: equal to
 rounding with fixed steps). It pays for a small vector field taken through thousands
 of steps (the time-accurate model: see `SimulationOptions.unrolled`); a large field
-written out once per stage compiles slowly.
+written out once per stage compiles slowly. `runge_kutta_stages` is that written-out
+step as a function, which the replay adjoint (`boomerang_jax.adjoint`) differentiates.
 """
 
 from typing import ClassVar
@@ -52,26 +53,53 @@ class _UnrolledERK(dfx.AbstractAdaptiveSolver):
         return terms.vf(t0, y0, args)
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        tableau = self.base.tableau
-        control = terms.contr(t0, t1)
-        dt = t1 - t0
-        if tableau.fsal:
+        if self.base.tableau.fsal:
             f0 = solver_state
             if _may_jump(made_jump):  # a jump in the vector field makes it stale
                 fresh = terms.vf(t0, y0, args)
                 f0 = jtu.tree_map(lambda old, new: jnp.where(made_jump, new, old), f0, fresh)
         else:
-            f0 = terms.vf(t0, y0, args)
-        ks = [terms.prod(f0, control)]
-        for a_row, c in zip(tableau.a_lower, tableau.c, strict=True):
-            y_stage = _linear_combination(a_row, ks, y0)
-            f_last = terms.vf(t0 + c * dt, y_stage, args)
-            ks.append(terms.prod(f_last, control))
-        y1 = y_stage if tableau.ssal else _linear_combination(tableau.b_sol, ks, y0)
-        y_error = _linear_combination(tableau.b_error, ks)
+            f0 = None
+        field = lambda t, y, stage: terms.vf(t, y, args)  # noqa: E731
+        y1, y_error, ks, f_last, _ = runge_kutta_stages(
+            self.base.tableau, field, lambda k: terms.prod(k, terms.contr(t0, t1)), t0, t1, y0, f0
+        )
         dense_info = dict(y0=y0, y1=y1, k=jtu.tree_map(lambda *k: jnp.stack(k), *ks))
-        new_state = f_last if tableau.fsal else None
+        new_state = f_last if self.base.tableau.fsal else None
         return y1, y_error, dense_info, new_state, dfx.RESULTS.successful
+
+
+def runge_kutta_stages(tableau, field, times_dt, t0, t1, y0, f0=None, last_field=True):
+    """One explicit Runge-Kutta step, written out: ``(y1, y_error, ks, f_last, points)``.
+
+    ``field(t, y, j)`` is the vector field at stage ``j`` (the stage index lets a caller
+    tell the stages apart, e.g. to perturb each by its own amount), ``times_dt(f)``
+    turns a field value into the stage increment ``k`` (``f dt`` for an ODE), ``f0`` is
+    the field at the start if already known (first-same-as-last). ``ks`` lists the stage
+    increments, ``f_last`` is the last stage's field value (the next step's first, for a
+    first-same-as-last tableau) and ``points`` the
+    ``(t, y)`` at which each stage's field was evaluated (stage 0 too, even when ``f0``
+    was given). ``last_field=False`` (first-same-as-last tableaus only) stops before the
+    last stage's field, which only the error estimate and the dense output use: ``ks``
+    and ``points`` then miss the last stage, and ``y_error`` and ``f_last`` are None.
+    """
+    dt = t1 - t0
+    f_last = field(t0, y0, 0) if f0 is None else f0
+    ks = [times_dt(f_last)]
+    points = [(t0, y0)]
+    if not last_field and not tableau.fsal:
+        raise ValueError("last_field=False needs a first-same-as-last tableau")
+    for j, (a_row, c) in enumerate(zip(tableau.a_lower, tableau.c, strict=True), start=1):
+        y_stage = _linear_combination(a_row, ks, y0)
+        if j == len(tableau.c) and not last_field:
+            return y_stage, None, ks, None, points  # the last stage is at (t1, y1)
+        t_stage = t0 + c * dt
+        f_last = field(t_stage, y_stage, j)
+        ks.append(times_dt(f_last))
+        points.append((t_stage, y_stage))
+    y1 = y_stage if tableau.ssal else _linear_combination(tableau.b_sol, ks, y0)
+    y_error = _linear_combination(tableau.b_error, ks)
+    return y1, y_error, ks, f_last, points
 
 
 def _may_jump(made_jump) -> bool:

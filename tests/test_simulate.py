@@ -306,6 +306,71 @@ def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
     assert all(bool(jnp.all(jnp.isfinite(g))) for g in jax.tree_util.tree_leaves(grads))
 
 
+def _caught_flight_options(design, throw, model):
+    """Options with a catch sphere (4 m: an event is seen only where its sign changes
+    between step ends, and the averaged model's steps are 0.1-0.2 s long) placed 0.5 m
+    off the path 1.5 s after release, so the flight ends by entering it."""
+    flight = simulate(design, throw, sim.SimulationOptions(model=model))
+    k = int(jnp.nanargmin(jnp.abs(flight.times - 1.5)))
+    point = flight.position[k] + jnp.array([0.5, 0.0, 0.0])
+    return sim.SimulationOptions(model=model, catch=True, catch_point=point, catch_radius=4.0)
+
+
+def _leaf_at(tree, path):
+    for key in path:
+        tree = tree[key.idx] if hasattr(key, "idx") else getattr(tree, key.name)
+    return tree
+
+
+def test_replay_adjoint_equals_diffraxs_checkpointed_adjoint(paper):
+    """`boomerang_jax.adjoint` replays the recorded steps backward; diffrax differentiates
+    its whole loop. Both differentiate the same discrete solve, so the gradients w.r.t.
+    design, throw and options agree to rounding, here of one scalar that weighs outcomes
+    from the save grid (max height, distance, closest approach, catch error), from the
+    launch window (its save times depend on the spin) and from the terminating event,
+    the catch (its time by the implicit function theorem, through the catch point too).
+    The time-accurate model (the replay's default; the adjoint sees only a flat vector
+    field, and the averaged model's written-out step compiles for 100 s)."""
+    design, throw = paper
+    caught = _caught_flight_options(design, throw, "time-accurate")
+    names = OUTPUTS + ["catch_error", "launch_curvature"]
+
+    def gradient(adjoint):
+        def outcome(design, throw, options):
+            options = dataclasses.replace(options, adjoint=adjoint)
+            flight = simulate(design, throw, options)
+            values = jnp.stack([getattr(flight, n) for n in names] + list(flight.end_position))
+            return jnp.dot(values, 1.0 + 0.37 * jnp.arange(values.size))
+
+        return eqx.filter_jit(jax.grad(outcome, argnums=(0, 1, 2)))(design, throw, caught)
+
+    assert simulate(design, throw, caught).status_name() == "caught"
+    replay, checkpointed = gradient("replay"), gradient("checkpointed")
+    assert float(jnp.max(jnp.abs(replay[2].catch_point))) > 0.1  # the event moves with it
+    for path, a in jax.tree_util.tree_flatten_with_path(replay)[0]:
+        b = _leaf_at(checkpointed, path)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=jax.tree_util.keystr(path))
+
+
+def test_replay_adjoint_under_vmap_equals_diffraxs(vassberg):
+    """The replay adjoint batched over throws (its backward loop runs to the longest
+    flight, masked for the others) equals diffrax's adjoint batched alike. (Batched and
+    single solves round differently and so step differently: at rtol 1e-6 this
+    gradient of the max height moves by 1% between them, with either adjoint.)"""
+    speeds = jnp.array([18.0, 26.0])
+
+    def gradients(adjoint):
+        options = sim.SimulationOptions(t_max=0.5, n_save=201, adjoint=adjoint)
+
+        def height(speed):
+            throw = Throw(speed=speed, spin=80.0, elevation=0.3)
+            return simulate(vassberg, throw, options).max_height
+
+        return jax.jit(jax.vmap(jax.grad(height)))(speeds)
+
+    np.testing.assert_allclose(gradients("replay"), gradients("checkpointed"), rtol=1e-9)
+
+
 @pytest.mark.parametrize("model", sim.MODELS)
 def test_vmap_over_throws_equals_a_loop(vassberg, model):
     options = sim.SimulationOptions(model=model, t_max=1.5, rtol=1e-9, atol=1e-9)
