@@ -2,27 +2,43 @@
 
 After J. C. Vassberg, "Boomerang Flight Dynamics" (AIAA 2012). SI units throughout;
 the paper's inch/slug/mph numbers enter through `boomerang_jax.units`.
+
+On import, unless ``XLA_FLAGS`` already names it, this package turns off XLA's
+concurrency-optimised CPU scheduler (``--xla_cpu_enable_concurrency_optimized_scheduler
+=false``), which only takes effect if no JAX computation has run yet: on two cores that
+scheduler made the time-accurate model's gradient 1.6x slower (its backward loop is
+thousands of small sequential steps) and nothing measurably faster
+(`experiments/benchmark.py`). Scheduling changes the order of execution, not the
+arithmetic. Set the flag yourself to keep XLA's default.
 """
 
-from . import aero as aero
-from . import averaging as averaging
-from . import geometry as geometry
-from . import mass as mass
-from . import rotations as rotations
-from . import theory as theory
-from . import units as units
-from .averaging import Coefficients as Coefficients
-from .averaging import averaged_coefficients as averaged_coefficients
-from .design import Airfoil as Airfoil
-from .design import Ballast as Ballast
-from .design import Design as Design
-from .design import Planform as Planform
-from .design import Reference as Reference
-from .design_io import builtin_designs as builtin_designs
-from .design_io import design_path as design_path
-from .design_io import load_design as load_design
-from .mass import MassProperties as MassProperties
-from .validation import DesignError as DesignError
+import os as _os
+
+_SCHEDULER_FLAG = "xla_cpu_enable_concurrency_optimized_scheduler"
+if _SCHEDULER_FLAG not in _os.environ.get("XLA_FLAGS", ""):
+    _os.environ["XLA_FLAGS"] = (
+        _os.environ.get("XLA_FLAGS", "") + f" --{_SCHEDULER_FLAG}=false"
+    ).strip()
+
+from . import aero as aero  # noqa: E402
+from . import averaging as averaging  # noqa: E402
+from . import geometry as geometry  # noqa: E402
+from . import mass as mass  # noqa: E402
+from . import rotations as rotations  # noqa: E402
+from . import theory as theory  # noqa: E402
+from . import units as units  # noqa: E402
+from .averaging import Coefficients as Coefficients  # noqa: E402
+from .averaging import averaged_coefficients as averaged_coefficients  # noqa: E402
+from .design import Airfoil as Airfoil  # noqa: E402
+from .design import Ballast as Ballast  # noqa: E402
+from .design import Design as Design  # noqa: E402
+from .design import Planform as Planform  # noqa: E402
+from .design import Reference as Reference  # noqa: E402
+from .design_io import builtin_designs as builtin_designs  # noqa: E402
+from .design_io import design_path as design_path  # noqa: E402
+from .design_io import load_design as load_design  # noqa: E402
+from .mass import MassProperties as MassProperties  # noqa: E402
+from .validation import DesignError as DesignError  # noqa: E402
 
 __version__ = "0.1.0"
 
