@@ -13,6 +13,7 @@ against the gradient's cost per step (``--no-kernels`` skips them).
 """
 
 import argparse
+import dataclasses
 import json
 import statistics
 import sys
@@ -79,6 +80,12 @@ def batched(options, throw):
         return jax.vmap(one)(*numbers)
 
     return run
+
+
+def landing_distance(design, throw, options):
+    """The benchmark's scalar objective: horizontal distance of the landing point from
+    the thrower (m)."""
+    return jnp.linalg.norm(simulate(design, throw, options).landing_point[:2])
 
 
 def montecarlo_throughput(design, sizes, chunk, repeats=1):
@@ -194,18 +201,23 @@ def main():
         results[f"{key}_batched_s_per_flight"] = batch_time / args.batch
 
         # Gradient of a scalar (landing distance from the thrower) w.r.t. every number in
-        # the design, reverse mode; the forward cost is the same scalar without gradient.
-        def landing_distance(design, throw):
-            return jnp.linalg.norm(single(design, throw).landing_point[:2])
-
-        forward = eqx.filter_jit(landing_distance)
-        gradient = eqx.filter_jit(eqx.filter_grad(landing_distance))
+        # the design, reverse mode, with the model's default adjoint and with the other
+        # reverse-mode one; the forward cost is the same scalar without gradient.
+        default = options.adjoint_method
+        other = "checkpointed" if default == "replay" else "replay"
+        forward = eqx.filter_jit(lambda d, t, o=options: landing_distance(d, t, o))
         jax.block_until_ready(forward(design, throw))
-        jax.block_until_ready(gradient(design, throw))
         t_forward = median_time(lambda: forward(design, throw), args.repeats)  # noqa: B023
-        t_gradient = median_time(lambda: gradient(design, throw), args.repeats)  # noqa: B023
-        results[f"{key}_grad_s"] = t_gradient
-        results[f"{key}_grad_over_forward"] = t_gradient / t_forward
+        for adjoint, suffix in [(default, ""), (other, f"_{other}")]:
+            adjoint_options = dataclasses.replace(options, adjoint=adjoint)
+            gradient = eqx.filter_jit(
+                eqx.filter_grad(lambda d, t, o=adjoint_options: landing_distance(d, t, o))
+            )
+            jax.block_until_ready(gradient(design, throw))
+            t_gradient = median_time(lambda: gradient(design, throw), args.repeats)  # noqa: B023
+            results[f"{key}_grad{suffix}_s"] = t_gradient
+            results[f"{key}_grad{suffix}_over_forward"] = t_gradient / t_forward
+        results[f"{key}_adjoint"] = default
         n_numbers = sum(
             np.size(x) for x in jax.tree_util.tree_leaves(eqx.filter(design, eqx.is_array))
         )
@@ -265,9 +277,13 @@ def main():
         ("SciPy / single time-accurate", f"{r['scipy_over_single_time_accurate']:.1f}x"),
         ("time-accurate / averaged, single", f"{r['time_accurate_over_averaged']:.1f}x"),
         ("time-accurate / averaged, batched", f"{r['time_accurate_over_averaged_batched']:.1f}x"),
-        (f"gradient ({r['design_numbers']} design numbers) / forward, time-accurate",
-         f"{r['time_accurate_grad_over_forward']:.1f}x"),
-        ("gradient / forward, averaged", f"{r['averaged_grad_over_forward']:.1f}x"),
+        (f"gradient ({r['design_numbers']} design numbers) / forward, time-accurate "
+         f"({r['time_accurate_adjoint']})", f"{r['time_accurate_grad_over_forward']:.1f}x"),
+        ("  same, diffrax's checkpointed adjoint",
+         f"{r['time_accurate_grad_checkpointed_over_forward']:.1f}x"),
+        (f"gradient / forward, averaged ({r['averaged_adjoint']})",
+         f"{r['averaged_grad_over_forward']:.1f}x"),
+        ("  same, replay adjoint", f"{r['averaged_grad_replay_over_forward']:.1f}x"),
     ]  # fmt: skip
     us = lambda x: f"{x:.3g} us"  # noqa: E731
     kernels = {
@@ -280,8 +296,12 @@ def main():
     }
     rows += [(label, us(r[k])) for k, label in kernels.items() if k in r]
     if "time_accurate_step_us" in r:
-        per_step = r["time_accurate_grad_s"] / r["time_accurate_steps"] * 1e6
-        rows.append(("time-accurate gradient per step (diffrax's adjoint)", us(per_step)))
+        for k, name in [
+            ("grad", r["time_accurate_adjoint"]),
+            ("grad_checkpointed", "checkpointed"),
+        ]:
+            per_step = r[f"time_accurate_{k}_s"] / r["time_accurate_steps"] * 1e6
+            rows.append((f"time-accurate gradient per step ({name} adjoint)", us(per_step)))
     for k, v in r.items():
         if k.startswith("montecarlo_") and k.endswith("_per_second"):
             rows.append((k.removeprefix("montecarlo_").replace("_", " "), f"{v:.0f}"))
