@@ -117,6 +117,11 @@ def _cumulative_outer(weights, y_bar):
     return jtu.tree_map(leaf, weights)
 
 
+def _instantiate(cotangent, like):
+    """A `SymbolicZero` cotangent as zeros shaped like the primal ``like``."""
+    return jnp.zeros_like(like) if isinstance(cotangent, SymbolicZero) else cotangent
+
+
 def _value(x):
     """The primal of a `jax.custom_vjp` ``symbolic_zeros`` argument."""
     return x.value if isinstance(x, jax.custom_derivatives.CustomVJPPrimal) else x
@@ -219,9 +224,8 @@ def replay_solver(
     def solve_backward(residuals, cotangent):
         args, moving_ts, out, times, starts, n = residuals
         last = jnp.maximum(n - 1, 0)
-        zero = lambda ct, like: jnp.zeros_like(like) if isinstance(ct, SymbolicZero) else ct  # noqa: E731
-        y_end_bar = zero(cotangent.end_state, out.end_state)
-        time_end_bar = zero(cotangent.end_time, out.end_time)
+        y_end_bar = _instantiate(cotangent.end_state, out.end_state)
+        time_end_bar = _instantiate(cotangent.end_time, out.end_time)
 
         t0, t1 = times[last], times[last + 1]
         info_last, _ = step_dense(starts[last], args, t0, t1)

@@ -68,8 +68,9 @@ class SimulationOptions(eqx.Module):
     ``adjoint`` (see ``adjoint_method``): "replay" (reverse mode replaying the recorded
     steps, `boomerang_jax.adjoint`), "checkpointed" (diffrax's reverse mode storing
     ``checkpoints`` steps, by default every step up to ``max_steps``) or "forward"
-    (forward mode, for a few parameters). "replay" and "checkpointed" give the same
-    gradients to rounding.
+    (forward mode, for a few parameters; ``jax.jvp``/``jacfwd`` need it, the two reverse
+    modes define only a VJP). "replay" and "checkpointed" give the same gradients to
+    rounding.
     Fewer checkpoints than steps makes diffrax recompute stretches of the adaptive solve,
     and the recomputation need not retrace the same steps: with 4096 checkpoints and
     ~14000 steps the landing-point gradient was 0.4% off its finite difference, as
