@@ -5,7 +5,9 @@ the paper's inch/slug/mph numbers enter through `boomerang_jax.units`.
 
 On import, unless ``XLA_FLAGS`` already names it, this package turns off XLA's
 concurrency-optimised CPU scheduler (``--xla_cpu_enable_concurrency_optimized_scheduler
-=false``), which only takes effect if no JAX computation has run yet: on two cores that
+=false``) with jaxlib 0.10, where it was measured (XLA aborts on a flag it does not
+know, so other versions are left alone until checked). It only takes effect if no JAX
+computation has run yet. On two cores that
 scheduler made the time-accurate model's gradient 1.6x slower (its backward loop is
 thousands of small sequential steps) and nothing measurably faster
 (`experiments/benchmark.py`). Scheduling changes the order of execution, not the
@@ -13,9 +15,11 @@ arithmetic. Set the flag yourself to keep XLA's default.
 """
 
 import os as _os
+from importlib import metadata as _metadata
 
 _SCHEDULER_FLAG = "xla_cpu_enable_concurrency_optimized_scheduler"
-if _SCHEDULER_FLAG not in _os.environ.get("XLA_FLAGS", ""):
+_JAXLIB_MINOR = tuple(_metadata.version("jaxlib").split(".")[:2])
+if _JAXLIB_MINOR == ("0", "10") and _SCHEDULER_FLAG not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (
         _os.environ.get("XLA_FLAGS", "") + f" --{_SCHEDULER_FLAG}=false"
     ).strip()
