@@ -134,6 +134,14 @@ class SimulationOptions(eqx.Module):
         return 4001 if self.model == "time-accurate" else 401
 
     @property
+    def launch_count(self) -> int:
+        """Points of the launch window (the first ``launch_revolutions`` revolutions) at
+        which the launch curvature is averaged: 48 per revolution for the time-accurate
+        model (it resolves the spin's wobble), 8 for the averaged one (smooth)."""
+        per_revolution = 48 if self.model == "time-accurate" else 8
+        return per_revolution * self.launch_revolutions
+
+    @property
     def unrolled(self) -> bool:
         """``unroll_stages``, or its default for the model: written-out Runge-Kutta stages
         (`boomerang_jax.solvers`) for the time-accurate model, whose small vector field
@@ -380,8 +388,7 @@ def solve(
     term, y0, unravel = flat_problem(throw, options.model)
     grid = np.linspace(0.0, options.t_max, options.save_count)
     period = 2.0 * jnp.pi / throw.spin
-    per_revolution = 48 if options.model == "time-accurate" else 8  # averaged: smooth
-    n_launch = per_revolution * options.launch_revolutions
+    n_launch = options.launch_count
     # Midpoints of equal intervals over whole revolutions: the mean over the window.
     launch = period * options.launch_revolutions * (jnp.arange(n_launch) + 0.5) / n_launch
     solver = (UNROLLED if options.unrolled else SOLVERS)[options.solver]()

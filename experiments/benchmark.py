@@ -5,15 +5,21 @@ and the same time-accurate model in plain NumPy + SciPy (`scipy_reference.py`).
     python experiments/benchmark.py --json     # one JSON object
 
 All times are medians over repeats, after compilation, on whatever machine runs this
-(it prints the JAX device). The workload is the paper's Fig. 42 throw of the built-in
-V-boomerang at the default solver tolerance; batches scatter speed, spin, inclination,
-elevation and aim around it. The last rows time single calls inside one compiled loop
-(no dispatch): each vector field, and one time-accurate Dopri5 step with its VJP,
-against the gradient's cost per step (``--no-kernels`` skips them).
+(it prints the JAX device); the calls whose times form a ratio are timed in turn,
+round by round, so that the machine's drift touches them alike. The workload is the
+paper's Fig. 42 throw of the built-in V-boomerang at the default solver tolerance;
+batches scatter speed, spin, inclination, elevation and aim around it. The last rows
+time single calls inside one compiled loop (no dispatch): each vector field, and one
+time-accurate Dopri5 step with its VJP, against the gradient's cost per step
+(``--no-kernels`` skips them); from the field costs, what each flight would cost if only
+its field evaluations counted, and so the largest time-accurate / averaged ratio a
+cheaper averaged solver loop could reach.
 """
 
 import argparse
 import dataclasses
+import functools
+import gc
 import json
 import statistics
 import sys
@@ -45,6 +51,29 @@ def median_time(function, repeats):
         jax.block_until_ready(function())
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def interleaved_medians(functions, rounds, block=5):
+    """Median wall time (s) of each of ``functions`` (a dict of zero-argument calls),
+    timed in blocks taken in turn: per round, each function is called once untimed and
+    then ``block`` times timed back to back (the block's median); the result is the
+    median over ``rounds`` rounds. The shared machine's speed drifts by tens of percent
+    over minutes, and taking the blocks in turn lets the drift touch all functions
+    alike, so ratios of these medians compare like with like; the calls within a block
+    run warm (a time-accurate and an averaged flight timed in strict alternation took
+    18 and 1.8 ms, back to back 10 and 1.1 ms). Python's garbage collector is off while
+    timing, as in `timeit`."""
+    times = {name: [] for name in functions}
+    gc.collect()
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for name, function in functions.items():
+                jax.block_until_ready(function())
+                times[name].append(median_time(function, block))
+    finally:
+        gc.enable()
+    return {name: statistics.median(ts) for name, ts in times.items()}
 
 
 THROW_NUMBERS = lambda t: (t.speed, t.spin, t.inclination, t.elevation, t.aim)  # noqa: E731
@@ -163,11 +192,47 @@ def kernel_costs(design, throw, evaluations=20000, batch=256):
     return out
 
 
+def field_evaluations(options, steps):
+    """Vector-field calls in one flight of ``steps`` attempted steps: one per stage
+    (first-same-as-last tableaus reuse the last stage of the step before, and evaluate
+    once at the start), plus the launch accelerations (`SimulationOptions.launch_count`).
+    Checked against a counting field: 116 and 8636 calls without the launch window, for
+    the averaged and time-accurate flights of the paper's throw."""
+    tableau = sim.SOLVERS[options.solver].tableau
+    per_step = len(tableau.c) + (0 if tableau.fsal else 1)
+    return per_step * steps + (1 if tableau.fsal else 0) + options.launch_count
+
+
+def field_floors(results):
+    """What one flight would cost if it cost only its vector-field evaluations (each at its
+    per-call cost inside a compiled loop, `kernel_costs`), single and batched per throw,
+    and the time-accurate / averaged ratio if the averaged flight cost only that (the
+    time-accurate one as measured): the most that making the averaged model's solver
+    loop, saving, events and outputs free could give."""
+    out = {}
+    for key in ("time_accurate", "averaged"):
+        options = sim.SimulationOptions(model=key.replace("_", "-"))
+        n = field_evaluations(options, results[f"{key}_steps"])
+        out[f"{key}_field_evaluations"] = n
+        out[f"{key}_field_only_s_per_flight"] = n * results[f"{key}_field_us"] * 1e-6
+        out[f"{key}_field_only_batched_s_per_flight"] = (
+            n * results[f"{key}_field_batched_us_per_throw"] * 1e-6
+        )
+    out["time_accurate_over_averaged_field_only"] = (
+        results["time_accurate_s_per_flight"] / out["averaged_field_only_s_per_flight"]
+    )
+    out["time_accurate_over_averaged_field_only_batched"] = (
+        results["time_accurate_batched_s_per_flight"]
+        / out["averaged_field_only_batched_s_per_flight"]
+    )
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--batch", type=int, default=256, help="throws per batch")
-    parser.add_argument("--repeats", type=int, default=5, help="timed repeats (median)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed rounds (median)")
     parser.add_argument(
         "--mc-sizes", type=int, nargs="*", default=[1000, 10000],
         help="Monte-Carlo sizes to time (none: skip)",
@@ -181,6 +246,8 @@ def main():
     design = bj.load_design("vassberg_v")
     throw = paper_throw(design)
     results = {"device": str(jax.devices()[0]), "batch": args.batch}
+    throws = scattered_throws(throw, args.batch)
+    singles, batches = {}, {}  # compiled calls, timed below in turn
     for model, key in [("time-accurate", "time_accurate"), ("averaged", "averaged")]:
         options = sim.SimulationOptions(model=model)
 
@@ -191,14 +258,12 @@ def main():
         start = time.perf_counter()
         flight = jax.block_until_ready(single(design, throw))
         results[f"{key}_compile_s"] = time.perf_counter() - start
-        results[f"{key}_s_per_flight"] = median_time(lambda: single(design, throw), args.repeats)
         results[f"{key}_steps"] = int(flight.steps)
+        singles[f"{key}_s_per_flight"] = functools.partial(single, design, throw)
 
         run = batched(options, throw)
-        throws = scattered_throws(throw, args.batch)
         jax.block_until_ready(run(design, throws))
-        batch_time = median_time(lambda: run(design, throws), max(2, args.repeats // 2))  # noqa: B023
-        results[f"{key}_batched_s_per_flight"] = batch_time / args.batch
+        batches[f"{key}_batch_s"] = functools.partial(run, design, throws)
 
         # Gradient of a scalar (landing distance from the thrower) w.r.t. every number in
         # the design, reverse mode, with the model's default adjoint and with the other
@@ -207,21 +272,27 @@ def main():
         other = "checkpointed" if default == "replay" else "replay"
         forward = eqx.filter_jit(lambda d, t, o=options: landing_distance(d, t, o))
         jax.block_until_ready(forward(design, throw))
-        t_forward = median_time(lambda: forward(design, throw), args.repeats)  # noqa: B023
+        singles[f"{key}_forward_s"] = functools.partial(forward, design, throw)
         for adjoint, suffix in [(default, ""), (other, f"_{other}")]:
             adjoint_options = dataclasses.replace(options, adjoint=adjoint)
             gradient = eqx.filter_jit(
                 eqx.filter_grad(lambda d, t, o=adjoint_options: landing_distance(d, t, o))
             )
             jax.block_until_ready(gradient(design, throw))
-            t_gradient = median_time(lambda: gradient(design, throw), args.repeats)  # noqa: B023
-            results[f"{key}_grad{suffix}_s"] = t_gradient
-            results[f"{key}_grad{suffix}_over_forward"] = t_gradient / t_forward
+            singles[f"{key}_grad{suffix}_s"] = functools.partial(gradient, design, throw)
         results[f"{key}_adjoint"] = default
-        n_numbers = sum(
-            np.size(x) for x in jax.tree_util.tree_leaves(eqx.filter(design, eqx.is_array))
-        )
-        results["design_numbers"] = int(n_numbers)
+    n_numbers = sum(np.size(x) for x in jax.tree_util.tree_leaves(eqx.filter(design, eqx.is_array)))
+    results["design_numbers"] = int(n_numbers)
+
+    results.update(interleaved_medians(singles, args.repeats))
+    batch_times = interleaved_medians(batches, args.repeats, block=1)
+    for key in ("time_accurate", "averaged"):
+        results[f"{key}_batched_s_per_flight"] = batch_times[f"{key}_batch_s"] / args.batch
+        other = "checkpointed" if results[f"{key}_adjoint"] == "replay" else "replay"
+        for suffix in ("", f"_{other}"):
+            results[f"{key}_grad{suffix}_over_forward"] = (
+                results[f"{key}_grad{suffix}_s"] / results[f"{key}_forward_s"]
+            )
 
     inputs = scipy_reference.reference_inputs(design, throw, sim.SimulationOptions())
     scipy_times = []
@@ -236,6 +307,7 @@ def main():
         results.update(montecarlo_throughput(design, args.mc_sizes, args.mc_chunk))
     if not args.no_kernels:
         results.update(kernel_costs(design, throw))
+        results.update(field_floors(results))
 
     results.update(
         compile_s=results["time_accurate_compile_s"],
@@ -295,6 +367,17 @@ def main():
         "time_accurate_step_with_vjp_us": "time-accurate Dopri5 step and its VJP",
     }
     rows += [(label, us(r[k])) for k, label in kernels.items() if k in r]
+    if "averaged_field_evaluations" in r:
+        for key, name in [("time_accurate", "time-accurate"), ("averaged", "averaged")]:
+            rows.append((f"{name}: field evaluations per flight",
+                         f"{r[f'{key}_field_evaluations']}"))  # fmt: skip
+            rows.append((f"{name} flight, its field evaluations alone, single / batched",
+                         f"{ms(r[f'{key}_field_only_s_per_flight'])} / "
+                         f"{ms(r[f'{key}_field_only_batched_s_per_flight'])}"))  # fmt: skip
+        ceiling = (r["time_accurate_over_averaged_field_only"],
+                   r["time_accurate_over_averaged_field_only_batched"])  # fmt: skip
+        rows.append(("time-accurate / averaged if the averaged flight were its field alone",
+                     f"{ceiling[0]:.1f}x single, {ceiling[1]:.1f}x batched"))  # fmt: skip
     if "time_accurate_step_us" in r:
         for k, name in [
             ("grad", r["time_accurate_adjoint"]),
