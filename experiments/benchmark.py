@@ -60,9 +60,9 @@ def interleaved_medians(functions, rounds, block=5):
     median over ``rounds`` rounds. The shared machine's speed drifts by tens of percent
     over minutes, and taking the blocks in turn lets the drift touch all functions
     alike, so ratios of these medians compare like with like; the calls within a block
-    run warm (a time-accurate and an averaged flight timed in strict alternation took
-    18 and 1.8 ms, back to back 10 and 1.1 ms). Python's garbage collector is off while
-    timing, as in `timeit`."""
+    run warm (timed in strict alternation, one call each in turn, both flights ran far
+    slower than back to back: each evicts the other's working set). Python's garbage
+    collector is off while timing, as in `timeit`."""
     times = {name: [] for name in functions}
     gc.collect()
     gc.disable()
@@ -196,8 +196,8 @@ def field_evaluations(options, steps):
     """Vector-field calls in one flight of ``steps`` attempted steps: one per stage
     (first-same-as-last tableaus reuse the last stage of the step before, and evaluate
     once at the start), plus the launch accelerations (`SimulationOptions.launch_count`).
-    Checked against a counting field: 116 and 8636 calls without the launch window, for
-    the averaged and time-accurate flights of the paper's throw."""
+    Checked once against a field that counts its calls, on both models' flights of the
+    paper's throw."""
     tableau = sim.SOLVERS[options.solver].tableau
     per_step = len(tableau.c) + (0 if tableau.fsal else 1)
     return per_step * steps + (1 if tableau.fsal else 0) + options.launch_count
