@@ -157,9 +157,9 @@ class SimulationOptions(eqx.Module):
         """``adjoint``, or its default for the model, the faster one measured
         (`experiments/benchmark.py`, three runs, README): "replay" for the time-accurate
         model (thousands of small steps; the paper throw's landing-point gradient in
-        26-32 ms against diffrax's 62-110 ms), "checkpointed" for the averaged one
+        32-42 ms against diffrax's 102-153 ms), "checkpointed" for the averaged one
         (19 steps, each a large vector field whose written-out step VJP XLA compiles
-        badly: 5.4-6.3 ms against the replay's 12.5-14.7 ms)."""
+        badly: 6.3-7.6 ms against the replay's 14.9-19.8 ms)."""
         if self.adjoint is not None:
             return self.adjoint
         return "replay" if self.model == "time-accurate" else "checkpointed"

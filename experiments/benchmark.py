@@ -76,6 +76,11 @@ def interleaved_medians(functions, rounds, block=5):
     return {name: statistics.median(ts) for name, ts in times.items()}
 
 
+def other_adjoint(default):
+    """The reverse-mode adjoint that is not ``default`` (timed beside it)."""
+    return "checkpointed" if default == "replay" else "replay"
+
+
 THROW_NUMBERS = lambda t: (t.speed, t.spin, t.inclination, t.elevation, t.aim)  # noqa: E731
 
 
@@ -269,7 +274,7 @@ def main():
         # the design, reverse mode, with the model's default adjoint and with the other
         # reverse-mode one; the forward cost is the same scalar without gradient.
         default = options.adjoint_method
-        other = "checkpointed" if default == "replay" else "replay"
+        other = other_adjoint(default)
         forward = eqx.filter_jit(lambda d, t, o=options: landing_distance(d, t, o))
         jax.block_until_ready(forward(design, throw))
         singles[f"{key}_forward_s"] = functools.partial(forward, design, throw)
@@ -288,7 +293,7 @@ def main():
     batch_times = interleaved_medians(batches, args.repeats, block=1)
     for key in ("time_accurate", "averaged"):
         results[f"{key}_batched_s_per_flight"] = batch_times[f"{key}_batch_s"] / args.batch
-        other = "checkpointed" if results[f"{key}_adjoint"] == "replay" else "replay"
+        other = other_adjoint(results[f"{key}_adjoint"])
         for suffix in ("", f"_{other}"):
             results[f"{key}_grad{suffix}_over_forward"] = (
                 results[f"{key}_grad{suffix}_s"] / results[f"{key}_forward_s"]
