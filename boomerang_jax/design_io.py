@@ -4,10 +4,15 @@ A design file has a ``[units]`` table (``length``, ``mass``, ``angle``) that set
 unit of every plain number; densities are then ``mass/length^3``, areas ``length^2``
 and inertias ``mass*length^2``. Any single value may instead be written
 ``{ value = 0.036, unit = "lbm/in^3" }``. Unknown keys and units are errors, as are
-out-of-range numbers (`boomerang_jax.DesignError`, naming the field and the value).
-See ``design/vassberg_v.toml`` for a commented example of every table.
+out-of-range numbers (`boomerang_jax.DesignError`, naming the field and the value),
+and so is a value of the wrong type (a string, boolean, table or list where a number
+is expected, a list of the wrong length, ...: the error names the field, the type found
+and the type expected). See ``design/vassberg_v.toml`` for a commented example of every
+table.
 """
 
+import datetime
+import json
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -38,8 +43,16 @@ AIRFOIL_FIELDS = {
     "max_thickness_x": ("dimensionless", 0.35),
 }
 REFERENCE_FIELDS = {"chord": ("length", None), "radius": ("length", None), "area": ("area", None)}
-MASS_FIELDS = {"mass": ("mass", None), "cg": ("length", None), "inertia": ("inertia", None)}
-BALLAST_FIELDS = {"mass": ("mass", None), "position": ("length", None)}
+# A field is (dimension, default) for a single number, or (dimension, default, shapes)
+# with the shapes its value may have: () a number, (3,) a list of 3, (3, 3) a 3x3 table.
+VECTOR = ((3,),)
+INERTIA = ((3,), (3, 3))  # principal moments, or the full tensor
+MASS_FIELDS = {
+    "mass": ("mass", None),
+    "cg": ("length", None, VECTOR),
+    "inertia": ("inertia", None, INERTIA),
+}
+BALLAST_FIELDS = {"mass": ("mass", None), "position": ("length", None, VECTOR)}
 TOP_LEVEL = {
     "name", "description", "source", "handedness", "units", "airfoil", "material",
     "blades", "reference", "mass_override", "ballast",
@@ -69,19 +82,146 @@ def design_path(name: str) -> Path:
     return path
 
 
+# Types as a TOML file can write them, checked before any value is converted. Every
+# message reads "<field> = <value as in the file> is <type found>; <type expected> is
+# expected", e.g. 'blades[0].taper = "0.67" is a string; a number is expected'.
+
+
+def _type_of(value) -> str:
+    """What a value read from TOML is, in words (a boolean is not a number)."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, datetime.datetime):
+        return "a date-time"
+    if isinstance(value, datetime.date):
+        return "a date"
+    if isinstance(value, datetime.time):
+        return "a time"
+    return type(value).__name__
+
+
+def _as_toml(value, limit: int = 60) -> str:
+    """A value as it is written in a TOML file, shortened to about ``limit`` characters."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, str):
+        text = json.dumps(value, ensure_ascii=False)
+    elif isinstance(value, list):
+        text = "[" + ", ".join(_as_toml(v, limit) for v in value) + "]"
+    elif isinstance(value, dict):
+        items = ", ".join(f"{k} = {_as_toml(v, limit)}" for k, v in value.items())
+        text = "{ " + items + " }" if items else "{}"
+    elif isinstance(value, datetime.date | datetime.time):
+        text = value.isoformat()
+    else:
+        text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _wrong_type(path: str, value, expected: str, found: str | None = None) -> DesignError:
+    found = found or _type_of(value)
+    verb = "are" if expected[0].isdigit() else "is"
+    return DesignError(f"{path} = {_as_toml(value)} is {found}; {expected} {verb} expected")
+
+
+def _string(path: str, value) -> str:
+    if not isinstance(value, str):
+        raise _wrong_type(path, value, "a string")
+    return value
+
+
+def _table(path: str, value, expected: str = "a table") -> dict:
+    if not isinstance(value, dict):
+        raise _wrong_type(path, value, expected)
+    return value
+
+
+def _tables(path: str, value) -> list[dict]:
+    """An array of tables (``[[path]]`` entries)."""
+    if not isinstance(value, list):
+        raise _wrong_type(path, value, f"a list of tables ([[{path}]] entries)")
+    return [_table(f"{path}[{i}]", entry) for i, entry in enumerate(value)]
+
+
+def _shape_in_words(shape: tuple[int, ...], plural: bool = False) -> str:
+    if shape == ():
+        return "numbers" if plural else "a number"
+    count, rest = shape[0], shape[1:]
+    if not rest:
+        return f"{count} number{'s' * (count != 1)}"
+    return f"{count} list{'s' * (count != 1)} of {_shape_in_words(rest, plural=True)}"
+
+
+def _expected(shapes) -> str:
+    return " or ".join(_shape_in_words(shape) for shape in shapes)
+
+
+def _nested(path: str, value, depth: int):
+    """``value`` as floats and its shape, for a number or a rectangular list of lists
+    nested at most ``depth`` deep; otherwise ``None`` and what it is instead, in words.
+    A leaf that is neither a number nor a list is an error naming its index."""
+    kind = _type_of(value)
+    if kind == "a number":
+        return float(value), ()
+    if kind != "a list":
+        raise _wrong_type(path, value, "a number")
+    if depth == 0:
+        return None, "too deep"
+    entries = [_nested(f"{path}[{i}]", v, depth - 1) for i, v in enumerate(value)]
+    shapes = {shape for _, shape in entries}
+    if "too deep" in shapes:
+        return None, "too deep"
+    if () in shapes and len(shapes) > 1:
+        return None, "a list mixing numbers and lists"
+    if len(shapes) > 1:
+        return None, "a list of lists of different lengths"
+    return [v for v, _ in entries], (len(entries), *shapes.pop()) if shapes else (0,)
+
+
+def _numbers(path: str, value, shapes=((),)):
+    """``value`` (a number, or a list of numbers with one of ``shapes``) as floats."""
+    expected = _expected(shapes)
+    kind = _type_of(value)
+    if kind not in {"a number" if shape == () else "a list" for shape in shapes}:
+        raise _wrong_type(path, value, expected)  # incl. a list for a number and vice versa
+    depth = max(len(shape) for shape in shapes)
+    numbers, shape = _nested(path, value, depth)
+    if shape in shapes:
+        return numbers
+    if shape == "too deep":
+        found = "a nested list" if depth == 1 else f"a list nested more than {depth} deep"
+    elif shape == (0,):
+        found = "an empty list"
+    elif isinstance(shape, tuple):
+        found = f"a list of {_shape_in_words(shape)}"
+    else:
+        found = shape
+    raise _wrong_type(path, value, expected, found)
+
+
 class _Reader:
     """Converts one file's numbers to SI, with errors that name the key."""
 
-    def __init__(self, units: dict, where: str):
+    def __init__(self, units, where: str):
         self.where = where
         self.as_written: dict[str, str] = {}  # key -> value and unit as in the file
+        units = _table("units", units)
         unknown = set(units) - {"length", "mass", "angle"}
         if unknown:
             raise DesignError(f"{where}: unknown key units.{sorted(unknown)[0]}")
         self.default = {
-            "length": self._unit_name("length", units.get("length", "m")),
-            "mass": self._unit_name("mass", units.get("mass", "kg")),
-            "angle": self._unit_name("angle", units.get("angle", "rad")),
+            dimension: self._unit_name(
+                dimension, _string(f"units.{dimension}", units.get(dimension, si))
+            )
+            for dimension, si in [("length", "m"), ("mass", "kg"), ("angle", "rad")]
         }
         length, mass = self.default["length"], self.default["mass"]
         self.default.update(
@@ -101,15 +241,16 @@ class _Reader:
             )
         return unit
 
-    def value(self, key: str, raw, dimension: str) -> np.ndarray:
+    def value(self, key: str, raw, dimension: str, shapes=((),)) -> np.ndarray:
         unit = self.default[dimension]
         if isinstance(raw, dict):
-            extra = set(raw) - {"value", "unit"}
-            if extra or "value" not in raw or "unit" not in raw:
-                raise DesignError(
-                    f"{self.where}: {key} must be a number or {{ value = ..., unit = ... }}"
-                )
-            unit, raw = raw["unit"], raw["value"]
+            if set(raw) != {"value", "unit"}:
+                unit_form = '{ value = ..., unit = "..." }'
+                raise _wrong_type(key, raw, f"{_expected(shapes)} or {unit_form}")
+            unit = _string(f"{key}.unit", raw["unit"])
+            numbers = _numbers(f"{key}.value", raw["value"], shapes)
+        else:
+            numbers = _numbers(key, raw, shapes)
         factors = dict(UNITS_BY_DIMENSION[dimension])
         if dimension == "per_radian":
             factors["1/deg"] = 180.0 / np.pi
@@ -117,12 +258,9 @@ class _Reader:
             raise DesignError(
                 f"{self.where}: {key} has unknown unit {unit!r}; allowed: {', '.join(factors)}"
             )
-        try:
-            array = np.asarray(raw, dtype=float)
-        except (TypeError, ValueError):
-            raise DesignError(f"{self.where}: {key} = {raw!r} is not a number") from None
+        array = np.asarray(numbers, dtype=float)
         shown_unit = "" if unit == "1" else f" {unit}"
-        self.as_written[key] = (f"{raw:g}" if array.ndim == 0 else f"{raw}") + shown_unit
+        self.as_written[key] = (f"{numbers:g}" if array.ndim == 0 else f"{numbers}") + shown_unit
         return array * factors[unit]
 
     def explain(self, message: str) -> str:
@@ -134,9 +272,8 @@ class _Reader:
                 return f"{key} = {self.as_written[key]} ({si_value}) is {tail}"
         return message
 
-    def table(self, prefix: str, raw: dict, fields: dict) -> dict:
-        if not isinstance(raw, dict):
-            raise DesignError(f"{self.where}: {prefix} must be a table")
+    def table(self, prefix: str, raw, fields: dict) -> dict:
+        raw = _table(prefix, raw)
         unknown = set(raw) - set(fields)
         if unknown:
             raise DesignError(
@@ -144,9 +281,9 @@ class _Reader:
                 f"allowed: {', '.join(fields)}"
             )
         out = {}
-        for name, (dimension, default) in fields.items():
+        for name, (dimension, default, *shapes) in fields.items():
             if name in raw:
-                out[name] = self.value(f"{prefix}.{name}", raw[name], dimension)
+                out[name] = self.value(f"{prefix}.{name}", raw[name], dimension, *shapes)
             elif default is None:
                 raise DesignError(f"{self.where}: missing {prefix}.{name}")
             else:
@@ -176,33 +313,42 @@ def load_design(source, coefficient_set: str | None = None) -> Design:
     if unknown:
         allowed = ", ".join(sorted(TOP_LEVEL))
         raise DesignError(f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {allowed}")
-    reader = _Reader(data.get("units", {}), where)
+    reader = None
     try:
+        reader = _Reader(data.get("units", {}), where)
         return _design_from_dict(data, reader, coefficient_set)
     except DesignError as error:
         message = str(error)
         if not message.startswith(where):
-            message = f"{where}: {reader.explain(message)}"
+            message = f"{where}: {reader.explain(message) if reader else message}"
         raise DesignError(message) from None
 
 
 def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) -> Design:
     where = reader.where
-    handedness = {"right": 1, "left": -1}.get(data.get("handedness", "right"))
+    for key in ("name", "description", "source"):
+        if key in data:
+            _string(key, data[key])
+    handedness = {"right": 1, "left": -1}.get(
+        _string("handedness", data.get("handedness", "right"))
+    )
     if handedness is None:
         raise DesignError(f"{where}: handedness = {data['handedness']!r}; allowed: 'right', 'left'")
 
-    airfoil_raw = dict(data.get("airfoil", {}))
+    airfoil_raw = dict(_table("airfoil", data.get("airfoil", {})))
     sets = airfoil_raw.pop("coefficient_sets", None)
     chosen = airfoil_raw.pop("coefficient_set", None)
+    if chosen is not None:
+        _string("airfoil.coefficient_set", chosen)
     if sets is not None:
+        _table("airfoil.coefficient_sets", sets)
         name = coefficient_set or chosen
         if name not in sets:
             raise DesignError(
                 f"coefficient set {name!r} is not in airfoil.coefficient_sets "
                 f"(available: {', '.join(sets)})"
             )
-        airfoil_raw.update(sets[name])
+        airfoil_raw.update(_table(f"airfoil.coefficient_sets.{name}", sets[name]))
         set_label = name
     elif coefficient_set is not None:
         raise DesignError(f"coefficient set {coefficient_set!r} requested but none defined")
@@ -210,7 +356,7 @@ def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) 
         set_label = "default"
     airfoil = Airfoil(**reader.table("airfoil", airfoil_raw, AIRFOIL_FIELDS))
 
-    blades_raw = data.get("blades")
+    blades_raw = _tables("blades", data.get("blades", []))
     if not blades_raw:
         raise DesignError(f"{where}: at least one [[blades]] entry is required")
     blades = [reader.table(f"blades[{i}]", b, BLADE_FIELDS) for i, b in enumerate(blades_raw)]
@@ -219,7 +365,7 @@ def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) 
     material = reader.table("material", data.get("material", {}), {"density": ("density", None)})
 
     ballast = no_ballast()
-    if data.get("ballast"):
+    if _tables("ballast", data.get("ballast", [])):
         entries = [
             reader.table(f"ballast[{i}]", b, BALLAST_FIELDS) for i, b in enumerate(data["ballast"])
         ]
@@ -235,12 +381,7 @@ def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) 
     mass_override = None
     if "mass_override" in data:
         props = reader.table("mass_override", data["mass_override"], MASS_FIELDS)
-        inertia = props["inertia"]
-        if inertia.shape not in [(3,), (3, 3)]:
-            raise DesignError("mass_override.inertia must be 3 principal moments or a 3x3 table")
-        if props["cg"].shape != (3,):
-            raise DesignError("mass_override.cg must be a 3-vector")
-        mass_override = MassProperties(mass=props["mass"], cg=props["cg"], inertia=inertia)
+        mass_override = MassProperties(mass=props["mass"], cg=props["cg"], inertia=props["inertia"])
         if handedness < 0:
             mass_override = mirror_mass_properties(mass_override)
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import boomerang_jax as bj
+from boomerang_jax.cli import main as cli_main
 from boomerang_jax.mass import point_mass_properties
 from boomerang_jax.units import DEGREE, INCH, POUND_MASS, SLUG
 
@@ -70,7 +71,7 @@ BAD_EDITS = [
     ("inertia = [0.432, 0.102, 0.534]", "inertia = [0.1, 0.102, 0.534]", r"triangle inequality"),
     ("mass = 0.0207", "mass = 0.0", r"mass_override\.mass = 0"),
     ('handedness = "right"', 'handedness = "both"', r"handedness = 'both'"),
-    ("cl0 = 0.262", 'cl0 = "high"', r"airfoil\.cl0 = 'high' is not a number"),
+    ("cl0 = 0.262", 'cl0 = "high"', r'airfoil\.cl0 = "high" is a string; a number is expected'),
     ("thickness_ratio = 0.15", "thickness_ratio = -0.15", r"airfoil\.thickness_ratio = -0\.15"),
     ('name = "vassberg_v"', 'name = "vassberg_v"\ncolour = "red"', r"unknown key 'colour'"),
     (
@@ -92,6 +93,238 @@ def test_bad_design_files_raise_one_clear_error(tmp_path, old, new, message):
     text = str(error.value)
     assert text.startswith("bad.toml: ") and "\n" not in text
     assert re.search(message, text), text
+
+
+CG = "cg = [3.178, 0.0, 0.0]"
+INERTIA = "inertia = [0.432, 0.102, 0.534]"
+POSITION = "position = [0.0993, -0.0325, 0.0]"
+UNITS = '[units]\nlength = "in"\nmass = "slug"\nangle = "deg"'
+NUMBER = "; a number is expected"
+NUMBER_OR_UNIT = '; a number or { value = ..., unit = "..." } is expected'
+THREE = "; 3 numbers are expected"
+INERTIA_SHAPES = "; 3 numbers or 3 lists of 3 numbers are expected"
+STRING = "; a string is expected"
+# (design, text in the file, its replacement, the whole message after "bad.toml: " with
+# @ standing for the replacement's value as written, after its "key = ")
+BAD_TYPES = [
+    ("vassberg_v", "taper = 0.67", 'taper = "0.67"', "blades[0].taper = @ is a string" + NUMBER),
+    ("vassberg_v", "span = 12.0", "span = [12.0, 3.0]", "blades[0].span = @ is a list" + NUMBER),
+    ("vassberg_v", "taper = 0.67", "taper = true", "blades[0].taper = @ is a boolean" + NUMBER),
+    ("vassberg_v", "sweep = 40.0", "sweep = 1979-05-27", "blades[0].sweep = @ is a date" + NUMBER),
+    (
+        "vassberg_v",
+        "span = 12.0",
+        "span = { length = 12.0 }",
+        "blades[0].span = @ is a table" + NUMBER_OR_UNIT,
+    ),
+    (
+        "vassberg_v",
+        "span = 12.0",
+        'span = { value = 12.0, unit = "in", of = "oak" }',
+        "blades[0].span = @ is a table" + NUMBER_OR_UNIT,
+    ),
+    (
+        "vassberg_v",
+        "span = 12.0",
+        'span = { value = "12", unit = "in" }',
+        'blades[0].span.value = "12" is a string' + NUMBER,
+    ),
+    (
+        "vassberg_v",
+        "span = 12.0",
+        'span = { value = [12.0], unit = "in" }',
+        "blades[0].span.value = [12.0] is a list" + NUMBER,
+    ),
+    (
+        "vassberg_v",
+        "span = 12.0",
+        "span = { value = 12.0, unit = 1 }",
+        "blades[0].span.unit = 1 is a number" + STRING,
+    ),
+    (
+        "vassberg_v",
+        "span = 12.0",
+        'span = { value = 12.0, unit = ["in"] }',
+        'blades[0].span.unit = ["in"] is a list' + STRING,
+    ),
+    (
+        "vassberg_v",
+        "chord = 2.00",
+        'chord = { value = { value = 2.0 }, unit = "in" }',
+        "reference.chord.value = { value = 2.0 } is a table" + NUMBER,
+    ),
+    ("vassberg_v", "mass = 0.0207", "mass = false", "mass_override.mass = @ is a boolean" + NUMBER),
+    ("vassberg_v", CG, "cg = 3.178", "mass_override.cg = @ is a number" + THREE),
+    ("vassberg_v", CG, 'cg = "3.178, 0, 0"', "mass_override.cg = @ is a string" + THREE),
+    ("vassberg_v", CG, "cg = [3.178, 0.0]", "mass_override.cg = @ is a list of 2 numbers" + THREE),
+    ("vassberg_v", CG, "cg = []", "mass_override.cg = @ is an empty list" + THREE),
+    ("vassberg_v", CG, "cg = [[3.178, 0.0, 0.0]]", "mass_override.cg = @ is a nested list" + THREE),
+    (
+        "vassberg_v",
+        CG,
+        'cg = [3.178, "0.0", 0.0]',
+        'mass_override.cg[1] = "0.0" is a string' + NUMBER,
+    ),
+    (
+        "vassberg_v",
+        CG,
+        "cg = [3.178, true, 0.0]",
+        "mass_override.cg[1] = true is a boolean" + NUMBER,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        "inertia = 0.534",
+        "mass_override.inertia = @ is a number" + INERTIA_SHAPES,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        "inertia = [0.432, 0.102]",
+        "mass_override.inertia = @ is a list of 2 numbers" + INERTIA_SHAPES,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        "inertia = [[0.432, 0.0], [0.0, 0.102]]",
+        "mass_override.inertia = @ is a list of 2 lists of 2 numbers" + INERTIA_SHAPES,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        "inertia = [[0.432, 0, 0], [0, 0.102], [0, 0, 0.534]]",
+        "mass_override.inertia = @ is a list of lists of different lengths" + INERTIA_SHAPES,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        "inertia = [[0.432, 0, 0], 0.102, 0.534]",
+        "mass_override.inertia = @ is a list mixing numbers and lists" + INERTIA_SHAPES,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        "inertia = [[[0.432]], [0.102], [0.534]]",
+        "mass_override.inertia = @ is a list nested more than 2 deep" + INERTIA_SHAPES,
+    ),
+    (
+        "vassberg_v",
+        INERTIA,
+        'inertia = [[0.432, 0, 0], [0, 0.102, "0"], [0, 0, 0.534]]',
+        'mass_override.inertia[1][2] = "0" is a string' + NUMBER,
+    ),
+    (
+        "tri_blade",
+        POSITION,
+        "position = [0.0993, -0.0325]",
+        "ballast[0].position = @ is a list of 2 numbers" + THREE,
+    ),
+    (
+        "tri_blade",
+        POSITION,
+        'position = { value = 9.93, unit = "cm" }',
+        "ballast[0].position.value = 9.93 is a number" + THREE,
+    ),
+    (
+        "tri_blade",
+        "density = 680.0",
+        'density = "680"',
+        "material.density = @ is a string" + NUMBER,
+    ),
+    ("tri_blade", 'length = "m"', "length = 1", "units.length = @ is a number" + STRING),
+    ("tri_blade", 'angle = "deg"', 'angle = ["deg"]', "units.angle = @ is a list" + STRING),
+    ("vassberg_v", UNITS, 'units = "in"', "units = @ is a string; a table is expected"),
+    ("vassberg_v", 'handedness = "right"', "handedness = 1", "handedness = @ is a number" + STRING),
+    ("vassberg_v", 'name = "vassberg_v"', "name = 12", "name = @ is a number" + STRING),
+    (
+        "vassberg_v",
+        'coefficient_set = "3d"',
+        "coefficient_set = 3",
+        "airfoil.coefficient_set = @ is a number" + STRING,
+    ),
+]
+TOP = 'handedness = "right"'
+REFERENCE = "[reference]                   # Table I\nchord = 2.00\nradius = 12.00\narea = 59.80\n"
+MATERIAL = "[material]\ndensity = 680.0"
+PAIR = (  # idealised_pair's two blades, the end of its file
+    "[[blades]]\nspan = 12.0\nroot_chord = 2.0\narm_angle = 90.0\n\n"
+    "[[blades]]\nspan = 12.0\nroot_chord = 2.0\narm_angle = -90.0\n"
+)
+LIST_OF_TABLES = "; a list of tables ([[{}]] entries) is expected"
+# Several edits: a value where a table (or [[array]] of tables) is expected, with the
+# file's own [section] of that name removed.
+BAD_TABLES = [
+    (
+        "tri_blade",
+        [(TOP, TOP + "\nmaterial = 680.0"), (MATERIAL, "")],
+        "material = 680.0 is a number; a table is expected",
+    ),
+    (
+        "vassberg_v",
+        [(TOP, TOP + "\nreference = [2.0, 12.0]"), (REFERENCE, "")],
+        "reference = [2.0, 12.0] is a list; a table is expected",
+    ),
+    (
+        "idealised_pair",
+        [(TOP, TOP + "\nblades = 2"), (PAIR, "")],
+        "blades = 2 is a number" + LIST_OF_TABLES.format("blades"),
+    ),
+    (
+        "idealised_pair",
+        [(TOP, TOP + "\nblades = [12.0, 12.0]"), (PAIR, "")],
+        "blades[0] = 12.0 is a number; a table is expected",
+    ),
+    (
+        "vassberg_v",
+        [(TOP, TOP + '\nballast = "none"')],
+        'ballast = "none" is a string' + LIST_OF_TABLES.format("ballast"),
+    ),
+    (
+        "vassberg_v",
+        [(TOP, TOP + "\nballast = [0.002]")],
+        "ballast[0] = 0.002 is a number; a table is expected",
+    ),
+]
+
+
+def _edited(design, edits):
+    text = bj.design_path(design).read_text()
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new, 1)
+    return text
+
+
+@pytest.mark.parametrize(
+    "design,edits,message",
+    [(d, [(old, new)], m.replace("@", new.partition(" = ")[2])) for d, old, new, m in BAD_TYPES]
+    + BAD_TABLES,
+)
+def test_wrong_types_in_design_files_name_field_found_and_expected(
+    tmp_path, design, edits, message
+):
+    path = tmp_path / "bad.toml"
+    path.write_text(_edited(design, edits))
+    with pytest.raises(bj.DesignError, match=f"^bad\\.toml: {re.escape(message)}$"):
+        bj.load_design(path)
+
+
+def test_wrong_type_in_a_design_file_is_one_line_from_the_cli(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text(_vassberg_text().replace("taper = 0.67", 'taper = "0.67"', 1))
+    assert cli_main(["theory", "--design", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == (
+        'boomerang theory: error: bad.toml: blades[0].taper = "0.67" is a string; '
+        "a number is expected\n"
+    )
+    assert captured.out == ""
+
+
+@pytest.mark.parametrize("name", bj.builtin_designs())
+def test_every_built_in_design_loads(name):
+    design = bj.load_design(name)
+    assert design.planform.n_blades >= 2
 
 
 def test_bad_values_raise_on_direct_construction(vassberg):
