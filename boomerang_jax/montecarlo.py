@@ -17,6 +17,21 @@ from the release's vertical speed. The chunk's batch axis is sharded over every 
 JAX sees (`jax.sharding`: a one-axis mesh over the batch; the vmapped solve is jitted
 with sharded inputs, so XLA partitions it), so the same call uses all GPUs of a host,
 or of many hosts after ``jax.distributed.initialize()``.
+
+Invalid throws. Every sampled throw must pass the same rules as a single `Throw`
+(`boomerang_jax.throw.throw_violations`: each number in its range, inclination >=
+|elevation|, not into the ground from zero height, the wind in range); a scatter that
+straddles a rule's boundary gives some throws the thrower cannot make. Those are
+*excluded*, not resampled (resampling would silently fly a truncated distribution
+instead of the one asked for), and never flown: their outcomes are NaN, their status
+`INVALID_STATUS` ("invalid throw: <first rule broken>" in ``throws.csv``). The summary
+counts them (``invalid_throws``, ``invalid_by_rule``); ``catch_probability`` and its
+Wilson interval count an invalid throw as a miss (the denominator is all ``n`` sampled
+throws: a throw that cannot be made is not a catch), and ``catch_probability_valid``
+is the same over the valid throws only. Outcome statistics (mean catch error, the
+percentiles, the landing point) are over the flown throws whose solve ended normally.
+The robust objectives take a ``valid`` mask (`valid_throws`, traceable) with the same
+rule. A scatter with no valid throw at all is an error.
 """
 
 import math
@@ -31,7 +46,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float
 
 from .simulate import SimulationOptions
-from .throw import Throw, Wind
+from .throw import Throw, Wind, throw_violations
 from .trajectory import STATUS, check_inputs, simulate
 from .units import DEGREE
 from .validation import DesignError, check_range
@@ -198,7 +213,36 @@ def throw_at(base: Throw, design, numbers: dict) -> Throw:
     return throw
 
 
+def _sampled_throws(base: Throw, design, numbers: dict) -> Throw:
+    """The sampled throws as one `Throw` whose leaves carry the batch axis."""
+    return jax.vmap(lambda x: throw_at(base, design, x))(numbers)
+
+
+def valid_throws(design, base: Throw, numbers: dict):
+    """Boolean mask (batch shape) of the sampled throws that pass every rule of a single
+    `Throw` (jnp only: traceable, for robust objectives whose base throw is traced)."""
+    broken = throw_violations(_sampled_throws(base, design, numbers))
+    return ~jnp.any(jnp.stack(list(broken.values())), axis=0)
+
+
+def first_violations(design, base: Throw, numbers: dict) -> np.ndarray:
+    """Per sampled throw (concrete numbers), the first rule it breaks, in the order a
+    single `Throw` checks them, or ``""`` where it is valid (a NumPy string array)."""
+    broken = jax.tree_util.tree_map(
+        np.asarray, throw_violations(_sampled_throws(base, design, numbers))
+    )
+    first = np.full(np.shape(next(iter(broken.values()))), "", dtype=object)
+    for rule, mask in broken.items():
+        first[(first == "") & mask] = rule
+    return first.astype(str)
+
+
 OUTCOMES = ("catch_error", "flight_time", "max_distance", "max_height", "status")
+
+#: ``outcomes["status"]`` of a throw that was not flown because it is invalid: past the
+#: end of `STATUS`, so it is never read as a normal end (``status <= 2``) and never
+#: indexes `STATUS`.
+INVALID_STATUS = len(STATUS)
 
 
 def _outcomes(design, base, numbers, options):
@@ -216,7 +260,9 @@ def _fly(design, base, numbers, options):
 
 
 class MonteCarloResult(eqx.Module):
-    """Per-throw samples and outcomes (NumPy, in sample order) and run facts."""
+    """Per-throw samples and outcomes (NumPy, in sample order) and run facts.
+    ``violation`` is, per throw, the first validity rule it breaks (``""``: valid); an
+    invalid throw was not flown (NaN outcomes, status `INVALID_STATUS`)."""
 
     samples: dict
     outcomes: dict
@@ -224,6 +270,12 @@ class MonteCarloResult(eqx.Module):
     devices: int
     model: str
     chunk: int
+    violation: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Boolean mask of the valid (flown) throws."""
+        return self.violation == ""
 
 
 def _check_samples(samples: dict, n: int):
@@ -232,8 +284,11 @@ def _check_samples(samples: dict, n: int):
         bad = ~np.isfinite(values)
         if bad.any():
             raise DesignError(f"scatter gives non-finite {name} ({int(bad.sum())} of {n})")
-    if "speed" in samples and np.any(np.asarray(samples["speed"]) <= 0):
-        raise DesignError("scatter gives speed <= 0 m/s: narrow or truncate the speed distribution")
+
+
+def _by_rule(violation: np.ndarray) -> dict:
+    rules, counts = np.unique(violation[violation != ""], return_counts=True)
+    return {str(r): int(c) for r, c in zip(rules, counts, strict=True)}
 
 
 def run(
@@ -248,7 +303,8 @@ def run(
     progress: bool = False,
 ) -> MonteCarloResult:
     """Fly ``n`` throws scattered by ``scatter`` about ``base`` (see the module
-    docstring). Results are in sample order whatever the chunking and devices."""
+    docstring). Results are in sample order whatever the chunking and devices; the
+    invalid samples are excluded before chunking and not flown."""
     options = SimulationOptions(model="averaged") if options is None else options
     if n < 1 or chunk < 1:
         raise DesignError(f"n = {n} and chunk = {chunk} must be >= 1")
@@ -257,20 +313,27 @@ def run(
     if not samples:
         raise DesignError("the scatter scatters nothing: give at least one distribution")
     _check_samples(samples, n)
+    violation = first_violations(design, base, samples)
+    flown = np.flatnonzero(violation == "")  # the valid samples, in sample order
+    m = flown.shape[0]
+    if m == 0:
+        rules = ", ".join(f"{r} ({c})" for r, c in _by_rule(violation).items())
+        raise DesignError(f"the scatter gives no valid throw in {n}: {rules}; narrow it")
+    valid_samples = {k: v[flown] for k, v in samples.items()}
     devices = jax.devices()
     mesh = Mesh(np.array(devices), ("batch",))
     sharded = NamedSharding(mesh, PartitionSpec("batch"))
-    size = min(chunk, n)
+    size = min(chunk, m)
     size = -(-size // len(devices)) * len(devices)  # a multiple of the device count
 
     start = time.perf_counter()
     if order:
-        expected = _expected_flight_time(design, base, samples, options, size, progress)
-        permutation = np.argsort(expected, kind="stable")
+        expected = _expected_flight_time(design, base, valid_samples, options, size, progress)
+        permutation = flown[np.argsort(expected, kind="stable")]
     else:
-        permutation = np.arange(n)
+        permutation = flown
     chunks = []
-    n_chunks = -(-n // size)
+    n_chunks = -(-m // size)
     for c in range(n_chunks):
         index = permutation[c * size : (c + 1) * size]
         index = np.concatenate([index, np.repeat(index[-1:], size - index.shape[0])])
@@ -283,10 +346,12 @@ def run(
             sys.stderr.flush()
     if progress:
         sys.stderr.write("\n")
-    flat = jax.tree_util.tree_map(lambda *x: np.concatenate(x)[:n], *chunks)
-    outcomes = jax.tree_util.tree_map(lambda x: np.empty_like(x), flat)
-    for k in outcomes:
-        outcomes[k][permutation] = flat[k]
+    flat = jax.tree_util.tree_map(lambda *x: np.concatenate(x)[:m], *chunks)
+    outcomes = {}
+    for k, v in flat.items():
+        fill = np.nan if np.issubdtype(v.dtype, np.inexact) else INVALID_STATUS
+        outcomes[k] = np.full((n,) + v.shape[1:], fill, dtype=v.dtype)
+        outcomes[k][permutation] = v
     return MonteCarloResult(
         samples=samples,
         outcomes=outcomes,
@@ -294,6 +359,7 @@ def run(
         devices=len(devices),
         model=options.model,
         chunk=size,
+        violation=violation,
     )
 
 
@@ -328,11 +394,17 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054):
 
 def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | None = None):
     """The summary numbers of a run (JSON-ready): catch probability with its Wilson
-    95% interval, mean catch error, failed solves, throughput, outcome statistics."""
+    95% interval over all ``n`` sampled throws (an invalid throw is a miss) and over the
+    valid throws only, the invalid throws by rule, mean catch error, failed solves,
+    throughput (flown throws per second), outcome statistics. Every outcome statistic
+    (``mean_catch_error_m``, ``*_m``/``*_s`` percentiles, landing point) is over the
+    flown throws whose solve ended normally (landed, caught, airborne at t_max)."""
     out = result.outcomes
     n = out["catch_error"].shape[0]
+    valid = result.valid
+    n_valid = int(valid.sum())
     status = out["status"].astype(int)
-    ok = status <= 2  # landed, caught, or airborne at t_max
+    ok = valid & (status <= 2)  # flown and landed, caught, or airborne at t_max
     caught = ok & (out["catch_error"] <= catch_radius)
     successes = int(caught.sum())
 
@@ -352,10 +424,17 @@ def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | N
         "catch_radius_m": float(catch_radius),
         "catch_probability": successes / n,
         "catch_probability_ci": list(wilson_interval(successes, n)),
+        "invalid_throws": int(n - n_valid),
+        "invalid_by_rule": _by_rule(result.violation),
+        "valid_throws": n_valid,
+        "catch_probability_valid": successes / n_valid if n_valid else None,
+        "catch_probability_valid_ci": list(wilson_interval(successes, n_valid)),
         "mean_catch_error_m": float(np.mean(out["catch_error"][ok])) if ok.any() else None,
-        "failed_solves": int((~ok).sum()),
-        "failures_by_status": {STATUS[s]: int((status == s).sum()) for s in np.unique(status[~ok])},
-        "throws_per_second": n / result.seconds,
+        "failed_solves": int((valid & ~ok).sum()),
+        "failures_by_status": {
+            STATUS[s]: int((status[valid] == s).sum()) for s in np.unique(status[valid & ~ok])
+        },
+        "throws_per_second": n_valid / result.seconds,
         "seconds": result.seconds,
         "devices": result.devices,
         "chunk": result.chunk,
@@ -372,8 +451,11 @@ def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | N
 def sensitivities(design, base, scatter, samples: dict, options=None):
     """Which throw number moves the catch error most: the gradient of the catch error
     w.r.t. each scattered number, averaged over ``samples`` (vmapped reverse mode),
-    times that number's standard deviation (metres per one-sigma change), ranked."""
+    times that number's standard deviation (metres per one-sigma change), ranked.
+    Invalid samples (`first_violations`) are left out: they are not throws."""
     options = SimulationOptions(model="averaged") if options is None else options
+    keep = first_violations(design, base, samples) == ""
+    samples = {k: np.asarray(v)[keep] for k, v in samples.items()}
 
     def error(numbers):
         return _outcomes(design, base, numbers, options)["catch_error"]
@@ -400,24 +482,38 @@ def sensitivities(design, base, scatter, samples: dict, options=None):
 
 def catch_errors(design, base, samples: dict, options):
     """Catch errors (m) of the sampled throws (vmapped; differentiable in the design and
-    the base throw, for robust design with common random numbers)."""
+    the base throw, for robust design with common random numbers). Every sample is
+    flown as given, valid or not (the base throw may be traced, so nothing can be
+    dropped): weigh the errors with `valid_throws`, e.g. through the ``valid`` argument
+    of `smooth_catch_probability` and `cvar`."""
     return jax.vmap(lambda x: _outcomes(design, base, x, options)["catch_error"])(samples)
 
 
-def smooth_catch_probability(errors, radius: float = 1.0, width: float = 0.25):
-    """Mean of ``sigmoid((radius - error) / width)``: a differentiable catch probability."""
-    return jnp.mean(jax.nn.sigmoid((radius - errors) / width))
+def smooth_catch_probability(errors, radius: float = 1.0, width: float = 0.25, valid=None):
+    """Mean of ``sigmoid((radius - error) / width)``: a differentiable catch probability.
+    With a ``valid`` mask (`valid_throws`), an invalid throw is a miss and still counts
+    in the denominator, as in `summarise`'s ``catch_probability``."""
+    p = jax.nn.sigmoid((radius - errors) / width)
+    if valid is not None:
+        p = jnp.where(valid, p, 0.0)
+    return jnp.mean(p)
 
 
-def cvar(errors, level: float = 0.8):
-    """Conditional value at risk: the mean of the worst ``1 - level`` fraction of errors."""
+def cvar(errors, level: float = 0.8, valid=None):
+    """Conditional value at risk: the mean of the worst ``1 - level`` fraction of errors.
+    With a ``valid`` mask (`valid_throws`), an invalid throw counts as the worst valid
+    error (never better than a valid one, and no infinities in the gradient)."""
+    if valid is not None:
+        worst = jnp.max(jnp.where(valid, errors, -jnp.inf))
+        errors = jnp.where(valid, errors, worst)
     k = max(1, int(round((1 - level) * errors.shape[0])))
     return jnp.mean(jax.lax.top_k(errors, k)[0])
 
 
 def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     """``summary.json``, ``throws.csv`` (one row per throw: the sampled numbers, SI, and
-    the outcomes), the landing-point scatter and the catch-error histogram."""
+    the outcomes; an invalid throw's outcomes are ``nan`` and its status "invalid
+    throw: <rule>"), the landing-point scatter and the catch-error histogram."""
     from pathlib import Path
 
     from .plotting import save_figure, subplots, write_json
@@ -428,7 +524,12 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     columns = {k: samples[k] for k in NUMBERS if k in samples}
     columns.update({k: o[k] for k in ("catch_error", "flight_time", "max_distance", "max_height")})
     columns.update({f"end_{a}": o["end_position"][:, i] for i, a in enumerate("xyz")})
-    columns["status"] = np.array([STATUS[int(s)] for s in o["status"]])
+    columns["status"] = np.array(
+        [
+            STATUS[int(s)] if rule == "" else f"invalid throw: {rule}"
+            for s, rule in zip(o["status"], result.violation, strict=True)
+        ]
+    )
     names = list(columns)
     lines = [",".join(names)]
     for i in range(o["catch_error"].shape[0]):
@@ -438,7 +539,7 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     write_json(summary, out / "summary.json")
 
     radius = summary["catch_radius_m"]
-    ok = o["status"] <= 2
+    ok = result.valid & (o["status"] <= 2)
     caught = ok & (o["catch_error"] <= radius)
     fig, ax = subplots(figsize=(6.4, 5.6))
     end = o["end_position"]
@@ -450,6 +551,8 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     lo, hi = summary["catch_probability_ci"]
     p = summary["catch_probability"]
     title = f"end points, {summary['n']} throws: P(catch) = {p:.3f} [{lo:.3f}, {hi:.3f}]"
+    if summary.get("invalid_throws"):
+        title += f"\n({summary['invalid_throws']} invalid, not flown, counted as misses)"
     ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title=title)
     ax.legend(fontsize=8)
     save_figure(fig, out / "landing_points.png")

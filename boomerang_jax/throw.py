@@ -10,6 +10,8 @@ left, so that lift curves the path to the left; the spin is counter-clockwise ab
 +b3 (the top blade advances). A left-handed throw is the mirror image.
 """
 
+import math
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -19,6 +21,91 @@ from .units import DEGREE, MPH
 from .validation import DesignError, check_range, concrete
 
 _DEG = dict(unit="deg", scale=DEGREE)
+
+# -- the validity rules of a throw: one list, for one throw and for arrays of them -----------
+#: The numbers of a `Wind` and their `check_range` limits (SI), in the order checked.
+WIND_RANGES = (
+    ("velocity", dict(low=-60.0, high=60.0, unit="m/s")),
+    ("exponent", dict(low=0.0, high=1.0, low_open=False)),
+    ("reference_height", dict(low=0.0, high=1000.0, unit="m")),
+)
+
+#: The numbers of a `Throw` and their `check_range` limits (SI), in the order checked.
+THROW_RANGES = (
+    ("speed", dict(low=0.0, high=100.0, unit="m/s")),
+    ("spin", dict(low=0.0, high=2000.0, unit="rad/s")),
+    ("inclination", dict(low=0.0, high=90 * DEGREE, high_open=False, **_DEG)),
+    ("elevation", dict(low=-90 * DEGREE, high=90 * DEGREE, **_DEG)),
+    ("aim", dict(low=-360 * DEGREE, high=360 * DEGREE, **_DEG)),
+    ("angle_of_attack", dict(low=-30 * DEGREE, high=30 * DEGREE, **_DEG)),
+    ("release_height", dict(low=0.0, high=10.0, low_open=False, unit="m")),
+    ("release_phase", dict(low=-360 * DEGREE, high=360 * DEGREE, **_DEG)),
+)
+
+
+def _inclination_message(incl, elev):
+    return (
+        f"throw.inclination = {float(incl) / DEGREE:g} deg cannot contain a velocity at "
+        f"elevation {float(elev) / DEGREE:g} deg: need inclination >= |elevation|"
+    )
+
+
+def _ground_message(height, elev):
+    return (
+        f"throw.elevation = {float(elev) / DEGREE:g} deg from release_height = 0 m is a "
+        "throw into the ground: aim above the horizon or release higher"
+    )
+
+
+#: Rules that join several numbers of a `Throw`: (rule name, fields, broken(*fields) ->
+#: bool array, message(*concrete fields) for one throw), checked after the ranges.
+_JOINT_RULES = (
+    (
+        "throw.inclination < |elevation|",
+        ("inclination", "elevation"),
+        lambda incl, elev: jnp.cos(incl) > jnp.cos(elev) + 1e-12,
+        _inclination_message,
+    ),
+    (
+        "throw.elevation <= 0 from the ground",
+        ("release_height", "elevation"),
+        lambda height, elev: (jnp.asarray(height) == 0.0) & (jnp.asarray(elev) <= 0.0),
+        _ground_message,
+    ),
+)
+
+
+def _outside(value, low=-math.inf, high=math.inf, low_open=True, high_open=True, **_):
+    """Where ``value`` breaks `check_range` with these limits (non-finite included)."""
+    value = jnp.asarray(value)
+    below = value <= low if low_open else value < low
+    above = value >= high if high_open else value > high
+    return ~jnp.isfinite(value) | below | above
+
+
+def throw_violations(throw) -> dict:
+    """Where ``throw`` breaks each validity rule: ``{rule name: bool array}``, the rules in
+    the order a single `Throw` (and its `Wind`) checks them, so the first true entry is
+    the error that ``Throw(...)`` would raise. Works on concrete values and inside
+    ``jit``/``vmap`` (jnp only, no raise); the leaves of ``throw`` may carry leading batch
+    axes (e.g. a batch built under ``jax.vmap``), and each mask then has the batch shape.
+    Rule names are the field (``"throw.speed"``, ``"wind.velocity"``) for a range, else
+    the keys of the joint rules (``"throw.inclination < |elevation|"``, ...)."""
+    batch = jnp.shape(throw.speed)
+
+    def per_throw(mask, rank=0):  # a vector number (rank 1) breaks where any entry does
+        mask = jnp.any(mask, axis=tuple(range(mask.ndim - rank, mask.ndim)))
+        return jnp.broadcast_to(mask, batch)
+
+    out = {}
+    for name, limits in WIND_RANGES:
+        rank = 1 if name == "velocity" else 0
+        out[f"wind.{name}"] = per_throw(_outside(getattr(throw.wind, name), **limits), rank)
+    for name, limits in THROW_RANGES:
+        out[f"throw.{name}"] = per_throw(_outside(getattr(throw, name), **limits))
+    for rule, fields, broken, _ in _JOINT_RULES:
+        out[rule] = per_throw(broken(*(getattr(throw, f) for f in fields)))
+    return out
 
 
 def _scalar(value):
@@ -45,9 +132,8 @@ class Wind(eqx.Module):
             raise DesignError(
                 f"wind.velocity has shape {self.velocity.shape}; a 3-vector is required"
             )
-        check_range("wind.velocity", self.velocity, low=-60.0, high=60.0, unit="m/s")
-        check_range("wind.exponent", self.exponent, low=0.0, high=1.0, low_open=False)
-        check_range("wind.reference_height", self.reference_height, low=0.0, high=1000.0, unit="m")
+        for name, limits in WIND_RANGES:
+            check_range(f"wind.{name}", getattr(self, name), **limits)
 
     def at(self, height) -> Float[Array, "3"]:
         """Wind velocity (m/s) at ``height`` (m)."""
@@ -87,6 +173,10 @@ class Throw(eqx.Module):
     (the disk tilted back so the air meets its lower surface), ``release_height`` of the
     CG, ``release_phase`` of the blades in the rotation plane (b1 from the velocity), and
     the ``wind``. Build from a tip-speed ratio with `Throw.from_chi`.
+
+    A throw checks itself against `THROW_RANGES` and the joint rules (inclination >=
+    |elevation|; not into the ground from zero height); `throw_violations` evaluates the
+    same rules, without raising, on traced or batched throws (e.g. Monte-Carlo samples).
     """
 
     speed: Float[Array, ""] = eqx.field(converter=_scalar)
@@ -103,49 +193,12 @@ class Throw(eqx.Module):
     def __check_init__(self):
         if self.handedness not in (1, -1):
             raise DesignError(f"throw.handedness = {self.handedness!r}; allowed: 1, -1")
-        check_range("throw.speed", self.speed, low=0.0, high=100.0, unit="m/s")
-        check_range("throw.spin", self.spin, low=0.0, high=2000.0, unit="rad/s")
-        check_range(
-            "throw.inclination",
-            self.inclination,
-            low=0.0,
-            high=90 * DEGREE,
-            high_open=False,
-            **_DEG,
-        )
-        check_range("throw.elevation", self.elevation, low=-90 * DEGREE, high=90 * DEGREE, **_DEG)
-        check_range("throw.aim", self.aim, low=-360 * DEGREE, high=360 * DEGREE, **_DEG)
-        check_range(
-            "throw.angle_of_attack",
-            self.angle_of_attack,
-            low=-30 * DEGREE,
-            high=30 * DEGREE,
-            **_DEG,
-        )
-        check_range(
-            "throw.release_height",
-            self.release_height,
-            low=0.0,
-            high=10.0,
-            low_open=False,
-            unit="m",
-        )
-        check_range(
-            "throw.release_phase", self.release_phase, low=-360 * DEGREE, high=360 * DEGREE, **_DEG
-        )
-        incl, elev, height = (
-            concrete(x) for x in (self.inclination, self.elevation, self.release_height)
-        )
-        if incl is not None and elev is not None and jnp.cos(incl) > jnp.cos(elev) + 1e-12:
-            raise DesignError(
-                f"throw.inclination = {float(incl) / DEGREE:g} deg cannot contain a velocity at "
-                f"elevation {float(elev) / DEGREE:g} deg: need inclination >= |elevation|"
-            )
-        if height is not None and elev is not None and float(height) == 0.0 and float(elev) <= 0.0:
-            raise DesignError(
-                f"throw.elevation = {float(elev) / DEGREE:g} deg from release_height = 0 m is a "
-                "throw into the ground: aim above the horizon or release higher"
-            )
+        for name, limits in THROW_RANGES:
+            check_range(f"throw.{name}", getattr(self, name), **limits)
+        for _, fields, broken, message in _JOINT_RULES:
+            values = [concrete(getattr(self, f)) for f in fields]
+            if all(v is not None for v in values) and bool(broken(*values)):
+                raise DesignError(message(*values))
 
     @classmethod
     def from_chi(cls, design, speed, chi=0.85, **kwargs) -> "Throw":

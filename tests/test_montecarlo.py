@@ -1,10 +1,12 @@
 """Monte-Carlo over scattered throws (issue 5)."""
 
+import dataclasses
 import json
 import os
 import subprocess
 import sys
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -14,7 +16,9 @@ import boomerang_jax as bj
 from boomerang_jax import montecarlo as mc
 from boomerang_jax.designs import studies
 from boomerang_jax.simulate import SimulationOptions
+from boomerang_jax.throw import THROW_RANGES, Throw, throw_violations
 from boomerang_jax.trajectory import simulate
+from boomerang_jax.units import DEGREE
 from boomerang_jax.validation import DesignError
 
 OPTIONS = SimulationOptions(model="averaged")
@@ -86,8 +90,9 @@ def test_robust_objectives():
 
 def test_bad_scatter_is_rejected(setup):
     design, throw, _ = setup
-    wild = mc.ThrowScatter(speed=mc.Normal(5.0, 20.0))
-    with pytest.raises(DesignError, match="speed <= 0"):
+    # Speeds <= 0 are invalid throws (rule throw.speed); a scatter of nothing else is an error.
+    wild = mc.ThrowScatter(speed=mc.Normal(-50.0, 1.0))
+    with pytest.raises(DesignError, match=r"no valid throw in 100: throw.speed \(100\)"):
         mc.run(design, throw, wild, 100, jax.random.key(0), OPTIONS)
     with pytest.raises(DesignError, match="scatters nothing"):
         mc.run(design, throw, mc.ThrowScatter(), 10, jax.random.key(0), OPTIONS)
@@ -121,3 +126,101 @@ def test_sharded_over_two_devices_equals_one(tmp_path):
     assert len(rows) == 11 and rows[0].startswith("speed,chi,inclination,")
     for name in ("summary.json", "landing_points.png", "catch_error.png"):
         assert (tmp_path / "two" / name).is_file()
+
+
+def test_throw_violations_are_the_rules_a_throw_raises():
+    """One rule list: on concrete values, `throw_violations` flags exactly what
+    ``Throw(...)`` rejects (at, inside and outside each range's ends), and its first
+    broken rule is the field that the error names."""
+    base = dict(speed=20.0, spin=80.0, inclination=1.2, elevation=0.3)
+    cases = [dict(inclination=0.3, elevation=0.31), dict(inclination=0.3, elevation=-0.31),
+             dict(elevation=0.0), dict(elevation=-0.1, release_height=0.0),
+             dict(elevation=0.0, release_height=0.5), dict(speed=float("nan"))]  # fmt: skip
+    for name, limits in THROW_RANGES:
+        for end in (limits.get("low"), limits.get("high")):
+            if end is not None:
+                cases += [{name: v} for v in (end, end + 1e-9, end - 1e-9)]
+    valid = Throw(**base)
+    for case in cases:
+        try:
+            Throw(**(base | case))
+            raised = None
+        except DesignError as error:
+            raised = str(error)
+        # The same numbers without the constructor's check.
+        unchecked = eqx.tree_at(
+            lambda t, keys=tuple(case): tuple(getattr(t, k) for k in keys),
+            valid,
+            tuple(jnp.asarray(v, dtype=float) for v in case.values()),
+        )
+        broken = [rule for rule, v in throw_violations(unchecked).items() if bool(v)]
+        assert (raised is None) == (not broken), (case, raised, broken)
+        if broken:
+            field = broken[0].split(" ")[0]  # "throw.inclination < |elevation|" -> field
+            assert raised.startswith(field), (case, raised, broken)
+
+
+def test_invalid_throws_are_counted_not_flown(setup, tmp_path, monkeypatch):
+    """A scatter straddling inclination = |elevation| (31 deg vs 30 deg, 3 deg each):
+    the invalid throws are exactly those NumPy finds in the samples, none is flown, each
+    is marked in throws.csv, and the catch probability's denominator is every throw."""
+    design, hand, _ = setup
+    throw = dataclasses.replace(hand, inclination=31 * DEGREE, elevation=30 * DEGREE)
+    scatter = mc.realistic_scatter(throw, design)
+    n, key = 64, jax.random.key(5)
+    flown = []
+    fly = mc._fly
+
+    def recording(design, base, numbers, options):
+        flown.append({k: np.asarray(v) for k, v in numbers.items()})
+        return fly(design, base, numbers, options)
+
+    monkeypatch.setattr(mc, "_fly", recording)
+    result = mc.run(design, throw, scatter, n, key, OPTIONS, chunk=3)
+
+    s = {k: np.asarray(v) for k, v in scatter.sample(key, n).items()}
+    expected = s["inclination"] < np.abs(s["elevation"])  # NumPy, from the same samples
+    assert 0 < expected.sum() < n
+    rule = "throw.inclination < |elevation|"
+    np.testing.assert_array_equal(result.violation, np.where(expected, rule, ""))
+    # Nothing invalid reached the solver, and every valid throw did.
+    inclination = np.concatenate([c["inclination"] for c in flown])
+    elevation = np.concatenate([c["elevation"] for c in flown])
+    assert np.all(inclination >= np.abs(elevation))
+    assert set(inclination) == set(s["inclination"][~expected])
+    o = result.outcomes
+    for name in ("catch_error", "flight_time", "max_distance", "max_height"):
+        assert np.all(np.isnan(o[name][expected])) and np.all(np.isfinite(o[name][~expected]))
+    assert np.all(np.isnan(o["end_position"][expected]))
+    assert np.all(o["status"][expected] == mc.INVALID_STATUS)
+
+    summary = mc.summarise(result, catch_radius=3.0)
+    invalid = int(expected.sum())
+    assert summary["n"] == n and summary["invalid_throws"] == invalid
+    assert summary["invalid_by_rule"] == {rule: invalid}
+    assert summary["valid_throws"] == n - invalid
+    ok = ~expected & (o["status"] <= 2)
+    caught = int((ok & (o["catch_error"] <= 3.0)).sum())
+    assert summary["failed_solves"] == int((~expected & ~ok).sum())
+    assert summary["catch_probability"] == caught / n
+    np.testing.assert_allclose(summary["catch_probability_ci"], mc.wilson_interval(caught, n))
+    assert summary["catch_probability_valid"] == caught / (n - invalid)
+    np.testing.assert_allclose(summary["mean_catch_error_m"], o["catch_error"][ok].mean())
+
+    mc.write_outputs(result, summary, tmp_path)
+    header, *rows = (tmp_path / "throws.csv").read_text().splitlines()
+    names = header.split(",")
+    rows = [dict(zip(names, r.split(","), strict=True)) for r in rows]
+    assert len(rows) == n
+    for row, bad in zip(rows, expected, strict=True):
+        assert (row["status"] == f"invalid throw: {rule}") == bad
+        assert (row["catch_error"] == "nan") == bad
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["invalid_throws"] == invalid
+
+    # The robust objectives' traceable mask: the same throws.
+    mask = jax.jit(lambda t: mc.valid_throws(design, t, result.samples))(throw)
+    np.testing.assert_array_equal(np.asarray(mask), ~expected)
+    errors = jnp.where(mask, jnp.nan_to_num(o["catch_error"]), 1e6)
+    p = mc.smooth_catch_probability(errors, 3.0, 1e-4, valid=mask)
+    np.testing.assert_allclose(p, caught / n, atol=1e-3)
