@@ -18,6 +18,10 @@ The outputs it differentiates are the ones the simulator needs:
   linear in that step's dense output, so its cotangent enters that step's dense-output
   cotangent; a save time itself may depend on the parameters (the interpolant's slope
   gives its cotangent);
+- the leading ``step_size`` components of the state at the end of every accepted step
+  (the solution's own nodes, for outcomes that must not depend on a save grid): each
+  is the end state of its step, so its cotangent joins that step's end-state cotangent
+  (the last entry is the end point, below);
 - the end time and state. With a terminating event located by a root finder the end
   time ``t*`` solves ``c(t*, y(t*), args) = 0`` on the last step's interpolant, and its
   cotangent is carried by the implicit function theorem:
@@ -50,11 +54,15 @@ from . import solvers
 
 class ReplayOutput(eqx.Module):
     """What a replayed solve returns: the states at the fixed and at the moving save
-    times (``inf`` after the end), the end time and state, which event ended the solve
-    (one flag per condition), diffrax's result and the number of steps taken."""
+    times (``inf`` after the end), the accepted steps' end times and the leading
+    ``step_size`` components of their end states (``inf`` after the last step, whose end
+    is the end point), the end time and state, which event ended the solve (one flag per
+    condition), diffrax's result and the number of steps taken."""
 
     fixed_ys: tuple
     moving_ys: tuple
+    step_ts: jax.Array
+    step_ys: jax.Array
     end_time: jax.Array
     end_state: jax.Array
     event_mask: tuple
@@ -139,6 +147,7 @@ def replay_solver(
     root_finder,
     max_steps: int,
     fixed_ts: Sequence[np.ndarray] = (),
+    step_size: int = 0,
     chunk: int = 32,
 ):
     """A function ``solve(args, y0, moving_ts) -> ReplayOutput`` integrating
@@ -147,7 +156,8 @@ def replay_solver(
     `diffrax.Event`), with the replay adjoint of the module docstring.
 
     ``fixed_ts``: constant save times (NumPy arrays, increasing); ``moving_ts`` (a tuple
-    of increasing arrays) may depend on what is differentiated. ``solver`` integrates;
+    of increasing arrays) may depend on what is differentiated; ``step_size``: how many
+    leading state components are kept at the end of every accepted step. ``solver`` integrates;
     ``tableau`` is its Butcher tableau (the backward pass writes its stages out with
     `boomerang_jax.solvers.runge_kutta_stages`). Backward, each step's VJP is taken
     w.r.t. its start state and a perturbation of each stage's field value, which gives
@@ -159,9 +169,17 @@ def replay_solver(
     interpolation_cls = solver.interpolation_cls
     fixed_ts = tuple(np.asarray(ts, dtype=float) for ts in fixed_ts)
 
+    def leading(t, y, args):
+        return y[:step_size]
+
+    def whole(t, y, args):
+        return y
+
     def diffeqsolve(args, y0, moving_ts, record):
         subs = [dfx.SubSaveAt(ts=ts) for ts in fixed_ts + tuple(moving_ts)]
-        subs += [dfx.SubSaveAt(steps=True)] if record else []
+        # Recording keeps the whole state at each step (the backward pass starts each
+        # step from it) and reads the leading components off it.
+        subs += [dfx.SubSaveAt(steps=True, fn=whole if record else leading)]
         subs += [dfx.SubSaveAt(t1=True)]
         return dfx.diffeqsolve(
             term, _StepEndRecorder(solver) if record else solver, t0=0.0, t1=t_max,
@@ -175,6 +193,8 @@ def replay_solver(
         return ReplayOutput(
             fixed_ys=tuple(sol.ys[:n_fixed]),
             moving_ys=tuple(sol.ys[n_fixed : n_fixed + n_moving]),
+            step_ts=sol.ts[-2],
+            step_ys=sol.ys[-2][:, :step_size],
             end_time=sol.ts[-1][-1],
             end_state=sol.ys[-1][-1],
             event_mask=tuple(sol.event_mask),
@@ -225,6 +245,13 @@ def replay_solver(
         args, moving_ts, out, times, starts, n = residuals
         last = jnp.maximum(n - 1, 0)
         y_end_bar = _instantiate(cotangent.end_state, out.end_state)
+        # Step ends: the last one is the end point, the others their steps' end states.
+        step_bar = None
+        if not isinstance(cotangent.step_ys, SymbolicZero):
+            y_end_bar = y_end_bar.at[:step_size].add(cotangent.step_ys[last])
+            step_bar = jnp.zeros((max_steps,) + y_end_bar.shape)
+            step_bar = step_bar.at[:, :step_size].set(cotangent.step_ys)
+            step_bar = jnp.where((jnp.arange(max_steps) < last)[:, None], step_bar, 0.0)
         time_end_bar = _instantiate(cotangent.end_time, out.end_time)
 
         t0, t1 = times[last], times[last + 1]
@@ -301,6 +328,8 @@ def replay_solver(
 
         def dense_bar_of(i):
             bar = jtu.tree_map(lambda x: jnp.where(i == last, x, 0.0), end_bar)
+            if step_bar is not None:
+                bar = dict(bar, y1=bar["y1"] + step_bar[i])
             for cumulative, lo, hi in sums:
                 bar = _add(
                     bar, jtu.tree_map(lambda c, lo=lo, hi=hi: c[hi[i]] - c[lo[i]], cumulative)

@@ -7,7 +7,6 @@ given by its ``--out`` option.
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import matplotlib
@@ -16,6 +15,8 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from .jsonio import write_json  # noqa: E402, F401  (re-exported for the studies)
 
 
 def experiment_output_dir(name: str, description: str | None = None) -> Path:
@@ -45,34 +46,6 @@ def save_figure(fig, path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=150)
     plt.close(fig)
-    return path
-
-
-def _plain(value):
-    """JSON fallback for numpy and JAX scalars and arrays."""
-    array = np.asarray(value)
-    return array.item() if array.ndim == 0 else array.tolist()
-
-
-def write_json(data, path) -> Path:
-    """Write ``data`` (dicts, lists, numbers; numpy/JAX values allowed) as indented JSON.
-    NaN and infinities become ``null``."""
-
-    def clean(x):
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, list | tuple):
-            return [clean(v) for v in x]
-        if isinstance(x, str | bool | int) or x is None:
-            return x
-        x = _plain(x)
-        if isinstance(x, list):
-            return clean(x)
-        return x if not isinstance(x, float) or np.isfinite(x) else None
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(clean(data), indent=2) + "\n")
     return path
 
 

@@ -32,6 +32,8 @@ Reverse-mode gradients: the time-accurate model replays its recorded steps backw
 (`SimulationOptions.adjoint_method` says why); both give the same gradient to rounding.
 """
 
+import math
+
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -113,8 +115,9 @@ class SimulationOptions(eqx.Module):
         if self.adjoint is not None and self.adjoint not in ADJOINTS:
             raise DesignError(f"adjoint = {self.adjoint!r}; allowed: {', '.join(ADJOINTS)}")
         for name in ("rtol", "atol", "t_max", "catch_radius"):
-            if not getattr(self, name) > 0:
-                raise DesignError(f"{name} = {getattr(self, name)!r} must be > 0")
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise DesignError(f"{name} = {value!r}; a finite number > 0 is required")
         if (self.n_save or 3) < 3 or self.n_per_blade < 1 or (self.max_steps or 1) < 1:
             raise DesignError("n_save >= 3, n_per_blade >= 1 and max_steps >= 1 are required")
 
@@ -364,14 +367,31 @@ def _event_conditions(options, unravel):
 EVENT_ROOT_FINDER = optx.Newton(rtol=1e-10, atol=1e-10)
 
 
+# Both models' flat states start with the CG position and velocity (earth, SI); the
+# nodes keep those alone for the time-accurate model (thousands of steps) and the whole
+# state for the averaged one (its validity is checked along the flight).
+OBSERVED = 6
+
+
+def node_size(model: str, y0) -> int:
+    """How many leading components of the flat state are kept at the solver's nodes."""
+    return OBSERVED if model == "time-accurate" else y0.shape[0]
+
+
 class Solution(eqx.Module):
     """Raw solver output: states on the save grid (``inf`` after the flight ends), the
-    states over the first revolutions (for the launch curvature) and at the end."""
+    states over the first revolutions (for the launch curvature), the CG position and
+    velocity at release and at the end of every accepted step (the solution's own nodes:
+    ``inf`` after the last, which is the end point) and the state at the end."""
 
     grid_times: Float[Array, " n"]
     grid_states: object
     launch_times: Float[Array, " m"]
     launch_states: object
+    step_times: Float[Array, " k"]
+    step_position: Float[Array, "k 3"]
+    step_velocity: Float[Array, "k 3"]
+    step_states: object  # the whole state at the nodes (averaged model), else None
     end_time: Float[Array, ""]
     end_state: object
     event_mask: object
@@ -391,6 +411,7 @@ def solve(
     n_launch = options.launch_count
     # Midpoints of equal intervals over whole revolutions: the mean over the window.
     launch = period * options.launch_revolutions * (jnp.arange(n_launch) + 0.5) / n_launch
+    kept = node_size(options.model, y0)
     solver = (UNROLLED if options.unrolled else SOLVERS)[options.solver]()
     dt0 = 1e-3 if options.model == "averaged" else 1e-4
     # The plain I controller: a PI controller (pcoeff 0.3, icoeff 0.4) took 13% fewer
@@ -401,7 +422,7 @@ def solve(
         solve_replayed = adjoint.replay_solver(
             term, solver, SOLVERS[options.solver].tableau, t_max=options.t_max, dt0=dt0,
             controller=controller, conditions=conditions, root_finder=EVENT_ROOT_FINDER,
-            max_steps=options.steps_limit, fixed_ts=(grid,),
+            max_steps=options.steps_limit, fixed_ts=(grid,), step_size=kept,
         )  # fmt: skip
         out = solve_replayed(params, y0, (launch,))
         end_time, end_y, event_mask = out.end_time, out.end_state, out.event_mask
@@ -409,13 +430,19 @@ def solve(
         grid_ts, launch_ts = (jnp.where(ts <= end_time, ts, jnp.inf) for ts in (grid, launch))
         (grid_ys,), (launch_ys,) = out.fixed_ys, out.moving_ys
         result, steps = out.result, out.steps
+        step_ts, step_ys = out.step_ts, out.step_ys
     else:
         if options.adjoint_method == "forward":
             adjoint_ = dfx.ForwardMode()
         else:
             adjoint_ = dfx.RecursiveCheckpointAdjoint(checkpoints=options.checkpoint_count)
         saveat = dfx.SaveAt(
-            subs=[dfx.SubSaveAt(ts=grid), dfx.SubSaveAt(ts=launch), dfx.SubSaveAt(t1=True)]
+            subs=[
+                dfx.SubSaveAt(ts=grid),
+                dfx.SubSaveAt(ts=launch),
+                dfx.SubSaveAt(steps=True, fn=lambda t, y, args: y[:kept]),
+                dfx.SubSaveAt(t1=True),
+            ]
         )
         sol = dfx.diffeqsolve(
             term, solver, t0=0.0, t1=options.t_max, dt0=dt0, y0=y0, args=params,
@@ -423,15 +450,29 @@ def solve(
             event=dfx.Event(conditions, root_finder=EVENT_ROOT_FINDER),
             max_steps=options.steps_limit, adjoint=adjoint_, throw=False,
         )  # fmt: skip
-        (grid_ts, launch_ts, end_ts) = sol.ts
-        (grid_ys, launch_ys, end_ys) = sol.ys
+        (grid_ts, launch_ts, step_ts, end_ts) = sol.ts
+        (grid_ys, launch_ys, step_ys, end_ys) = sol.ys
         end_time, end_y, event_mask = end_ts[-1], end_ys[-1], sol.event_mask
         result, steps = sol.result, sol.stats["num_steps"]
+    # The last node is the end point (at the event time, differentiable through the root
+    # finder); the other nodes' times are the step-size controller's (not differentiated,
+    # as in diffrax).
+    # The release point is the first node.
+    accepted = jnp.sum(jnp.isfinite(step_ts))
+    is_end = jnp.arange(step_ts.shape[0]) == jnp.maximum(accepted - 1, 0)
+    step_ts = jnp.where(is_end, end_time, jax.lax.stop_gradient(step_ts))
+    step_ys = jnp.where(is_end[:, None], end_y[:kept], step_ys)
+    step_ts = jnp.concatenate([jnp.zeros(1, dtype=step_ts.dtype), step_ts])
+    step_ys = jnp.concatenate([y0[None, :kept], step_ys])
     return Solution(
         grid_times=grid_ts,
         grid_states=jax.vmap(unravel)(grid_ys),
         launch_times=launch_ts,
         launch_states=jax.vmap(unravel)(launch_ys),
+        step_times=step_ts,
+        step_position=step_ys[:, :3],
+        step_velocity=step_ys[:, 3:OBSERVED],
+        step_states=jax.vmap(unravel)(step_ys) if kept == y0.shape[0] else None,
         end_time=end_time,
         end_state=unravel(end_y),
         event_mask=event_mask,

@@ -5,14 +5,16 @@
 a differentiable function of the design and the throw (``jax.grad`` through `simulate`;
 the event time comes from a root finder), and `simulate` works under ``jax.vmap``.
 
-Outcomes, measured on the save grid plus the end point; extrema are refined by a
-parabola through the best grid point and its neighbours, so they are smooth in the
-parameters (not stuck to grid points):
+Outcomes are measured on the solver's own nodes (its accepted steps) and the cubic
+Hermite interpolant between them (`boomerang_jax.extrema`), never on the save grid, so
+they do not depend on ``t_max`` or ``n_save``, and they are smooth in the parameters:
 
 - ``flight_time``: time of ground contact (of the CG), of the catch, or ``t_max``;
 - ``landing_point``: CG position at ground contact (NaN if it did not land);
 - ``max_distance``: largest horizontal distance from the thrower (the origin);
-- ``max_height``: largest CG height;
+- ``max_height``: largest CG height, reached at ``max_height_time``;
+- ``returned``: whether the flight came back: it ends at least one reference radius
+  (the tip circle) nearer the thrower than its farthest point;
 - ``closest_approach`` and ``catch_height``: the smallest horizontal distance from the
   thrower after the farthest point (the return leg), and the height there;
 - ``catch_error``: the smallest distance from the catch point (chest height) on the
@@ -29,9 +31,17 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-from . import rotations
+from . import extrema, rotations
 from . import simulate as sim
 from .validation import DesignError
+
+# The spin-averaged model's validity domain, measured against the time-accurate model
+# (`python experiments/averaged_validity.py`: two designs, two throws, 16 spins each): with
+# the averaged landing point within 20% of the flight's size of the time-accurate one as
+# the criterion, these bounds misclassify 3 and 2 of 63 flights. A closer agreement
+# (10%) has no threshold that holds for both designs (README, Flight models).
+AVERAGING_MIN_CHI = 0.17  # tip-speed ratio omega R / |v_air| along the flight
+AVERAGING_MAX_TURN = 0.076  # spin-axis turn rate |d d3/dt| over the spin rate
 
 STATUS = (
     "landed",
@@ -65,6 +75,8 @@ class Trajectory(eqx.Module):
     landing_point: Float[Array, "3"]
     max_distance: Float[Array, ""]
     max_height: Float[Array, ""]
+    max_height_time: Float[Array, ""]
+    returned: Bool[Array, ""]
     closest_approach: Float[Array, ""]
     catch_height: Float[Array, ""]
     catch_error: Float[Array, ""]
@@ -72,46 +84,27 @@ class Trajectory(eqx.Module):
     launch_curvature_radius: Float[Array, ""]
     steps: Float[Array, ""]
     status: Float[Array, ""]  # index into STATUS
+    within_validity: Bool[Array, ""]  # the model's assumptions hold along the flight
 
     @property
     def succeeded(self):
-        """True where the solve ended normally (landed, caught or reached t_max)."""
-        return self.status <= 2
+        """True where the flight is complete: it landed or was caught. A flight still
+        airborne at ``t_max`` is not a success (its outcomes cover only part of it), nor
+        is one whose solve failed or whose spin was lost."""
+        return self.status <= 1
 
     def status_name(self) -> str:
         """The status as words (concrete, unbatched trajectories)."""
         return STATUS[int(self.status)]
 
 
-def _refined_extremum(values, valid, maximise: bool):
-    """Extremum of ``values`` over ``valid`` grid points, refined by a parabola.
-
-    Returns ``(value, index, offset)``: the extremum, the best grid index and the
-    parabola vertex offset from it in grid steps (in [-1, 1])."""
-    sign = 1.0 if maximise else -1.0
-    score = jnp.where(valid, sign * values, -jnp.inf)
-    k = jnp.argmax(score)
-    n = values.shape[0]
-    km, kp = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
-    f0, fm, fp = values[k], values[km], values[kp]
-    curvature = fp - 2.0 * f0 + fm
-    ok = valid[km] & valid[kp] & (km != k) & (kp != k) & (sign * curvature < 0)
-    safe = jnp.where(ok, curvature, -sign)
-    offset = jnp.where(ok, jnp.clip(-(fp - fm) / (2.0 * safe), -1.0, 1.0), 0.0)
-    value = f0 + offset * (fp - fm) / 2.0 + offset**2 * curvature / 2.0
-    return jnp.where(ok, value, f0), k, offset
-
-
-def _interpolate(values, k, offset):
-    """Quadratic interpolation of grid ``values`` at ``k + offset``."""
-    n = values.shape[0]
-    km, kp = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
-    f0, fm, fp = values[k], values[km], values[kp]
-    return f0 + offset * (fp - fm) / 2.0 + offset**2 * (fp - 2.0 * f0 + fm) / 2.0
-
-
 def _safe_norm(x):
     return jnp.sqrt(jnp.sum(x * x, axis=-1) + 1e-30)
+
+
+def _horizontal_distance(p):
+    """Distance from the thrower (the origin) in plan view; finite gradient at 0."""
+    return _safe_norm(p[..., :2])
 
 
 def _ground_track_curvature(velocity, acceleration):
@@ -134,6 +127,36 @@ def _grid_derivative(values, times):
         0.5 * (forward + backward),
         jnp.where(has_previous, backward, forward),
     )
+
+
+def averaging_indicators(solution: sim.Solution, throw, radius):
+    """Smallest tip-speed ratio and largest spin-axis turn rate over spin rate along a
+    spin-averaged flight, at the solver's nodes (the turn rate over each step: the angle
+    between its end axes over its length)."""
+    states = solution.step_states
+    on_flight = jnp.isfinite(solution.step_times)
+    air = states.velocity - jax.vmap(throw.wind.at)(
+        jnp.where(on_flight, states.position[:, 2], 0.0)
+    )
+    chi = jnp.abs(states.spin) * radius / jnp.linalg.norm(air, axis=-1)
+    axis = states.axis / jnp.linalg.norm(states.axis, axis=-1, keepdims=True)
+    cosine = jnp.clip(jnp.sum(axis[1:] * axis[:-1], axis=-1), -1.0, 1.0)
+    dt = jnp.diff(solution.step_times)
+    spin = 0.5 * (jnp.abs(states.spin[1:]) + jnp.abs(states.spin[:-1]))
+    step_ok = on_flight[1:] & (dt > 0)
+    turn = jnp.arccos(cosine) / jnp.where(step_ok, dt * spin, 1.0)
+    min_chi = jnp.min(jnp.where(on_flight, chi, jnp.inf))
+    max_turn = jnp.max(jnp.where(step_ok, turn, 0.0))
+    return min_chi, max_turn
+
+
+def _within_validity(solution: sim.Solution, throw, radius):
+    """Whether the flight stays where its model holds: always for the time-accurate
+    model; inside `AVERAGING_MIN_CHI` and `AVERAGING_MAX_TURN` for the averaged one."""
+    if solution.step_states is None:
+        return jnp.array(True)
+    min_chi, max_turn = jax.lax.stop_gradient(averaging_indicators(solution, throw, radius))
+    return (min_chi >= AVERAGING_MIN_CHI) & (max_turn <= AVERAGING_MAX_TURN)
 
 
 def _model_series(solution: sim.Solution, params, model: str):
@@ -183,24 +206,28 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
     alpha = jnp.arcsin(jnp.clip(-jnp.sum(air * axis, -1) / airspeed, -1.0, 1.0))
 
     end = solution.end_state.position
-    distance = _safe_norm(position[:, :2])  # 0 at release: keep its gradient finite
-    end_distance = _safe_norm(end[:2])
-    grid_far, k_far, _ = _refined_extremum(distance, valid, maximise=True)
-    max_distance = jnp.maximum(grid_far, end_distance)
-    max_height, _, _ = _refined_extremum(position[:, 2], valid, maximise=True)
-    max_height = jnp.maximum(max_height, end[2])
+    nodes = (solution.step_times, solution.step_position, solution.step_velocity)
+    on_flight = jnp.isfinite(solution.step_times)
+    far = extrema.node_extremum(_horizontal_distance, *nodes, on_flight, maximise=True)
+    top = extrema.node_extremum(lambda p: p[2], *nodes, on_flight, maximise=True)
     # The return leg starts at the farthest point; if that is the end (it never came
     # back), the return leg is the end point alone.
-    returning = valid & (jnp.arange(valid.shape[0]) >= k_far) & (end_distance < grid_far)
-    closest, k_close, offset = _refined_extremum(distance, returning, maximise=False)
-    catch_height = _interpolate(position[:, 2], k_close, offset)
-    closest_is_end = ~jnp.any(returning) | (end_distance < closest)
-    closest = jnp.where(closest_is_end, end_distance, closest)
-    catch_height = jnp.where(closest_is_end, end[2], catch_height)
-    gap = _safe_norm(position - options.catch_point)  # 0 at a release from the catch point
-    grid_error, _, _ = _refined_extremum(gap, returning, maximise=False)
-    end_error = _safe_norm(end - options.catch_point)
-    catch_error = jnp.where(jnp.any(returning), jnp.minimum(grid_error, end_error), end_error)
+    end_distance = _horizontal_distance(end)
+    has_return_leg = end_distance < far.value
+    index = jnp.arange(on_flight.shape[0])
+    returning = on_flight & (index >= far.index) & has_return_leg
+    close = extrema.node_extremum(_horizontal_distance, *nodes, returning, maximise=False)
+    closest = jnp.where(has_return_leg, close.value, end_distance)
+    catch_height = jnp.where(has_return_leg, close.position[2], end[2])
+
+    def gap(p):  # 0 at a release from the catch point: keep its gradient finite
+        return _safe_norm(p - options.catch_point)
+
+    catch = extrema.node_extremum(gap, *nodes, returning, maximise=False)
+    catch_error = jnp.where(has_return_leg, catch.value, gap(end))
+    # A return worth the name: the path's own wobble brings the end a few centimetres
+    # nearer than the farthest point of a flight that never turned back.
+    returned = end_distance < far.value - radius
 
     curvature = jnp.mean(_ground_track_curvature(solution.launch_states.velocity, launch_acc))
 
@@ -240,8 +267,10 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
         flight_time=solution.end_time,
         end_position=end,
         landing_point=jnp.where(landed, end, jnp.nan),
-        max_distance=max_distance,
-        max_height=max_height,
+        max_distance=far.value,
+        max_height=top.value,
+        max_height_time=top.time,
+        returned=returned,
         closest_approach=closest,
         catch_height=catch_height,
         catch_error=catch_error,
@@ -249,6 +278,7 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
         launch_curvature_radius=1.0 / jnp.abs(curvature),
         steps=solution.steps,
         status=status,
+        within_validity=_within_validity(solution, throw, radius),
     )
 
 

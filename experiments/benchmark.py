@@ -20,7 +20,6 @@ import argparse
 import dataclasses
 import functools
 import gc
-import json
 import statistics
 import sys
 import time
@@ -35,6 +34,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
+from boomerang_jax import jsonio  # noqa: E402
 from boomerang_jax import simulate as sim  # noqa: E402
 from boomerang_jax.throw import paper_throw  # noqa: E402
 from boomerang_jax.trajectory import simulate  # noqa: E402
@@ -336,7 +336,7 @@ def main():
         / results["averaged_batched_s_per_flight"],
     )
     if args.json:
-        print(json.dumps(results, indent=2))
+        print(jsonio.dumps(results))
         return
     r = results
     ms = lambda x: f"{x * 1e3:.3g} ms"  # noqa: E731
