@@ -6,8 +6,9 @@ Bad input prints one line naming the field and the allowed range, and exits with
 """
 
 import argparse
-import json
 import sys
+
+from . import jsonio
 
 
 def _theory(args) -> int:
@@ -18,7 +19,7 @@ def _theory(args) -> int:
     design = load_design(args.design, args.coefficient_set)
     result = theory_summary(design, args.theta_deg * DEGREE, args.chi)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(jsonio.dumps(result, indent=2))
         return 0
 
     def degrees(value):
@@ -139,14 +140,15 @@ def _montecarlo(args) -> int:
     )  # fmt: skip
     summary = mc.summarise(result, args.catch_radius_m, args.seed)
     if args.sensitivity_samples > 0:
-        k = min(args.n, args.sensitivity_samples)
-        subset = jax.tree_util.tree_map(lambda x: x[:k], result.samples)
+        # The first k valid throws (invalid ones are not throws: they have no gradient).
+        k = min(int(result.valid.sum()), args.sensitivity_samples)
+        subset = jax.tree_util.tree_map(lambda x: x[result.valid][:k], result.samples)
         summary["sensitivities"] = mc.sensitivities(design, throw, scatter, subset, options)
     summary["design"] = design.name
     summary["scatter"] = {"kind": "realistic_scatter", "std_si": scatter.spreads()}
     paths = mc.write_outputs(result, summary, args.out)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(jsonio.dumps(summary, indent=2))
     else:
         lo, hi = summary["catch_probability_ci"]
         print(f"{args.n} throws ({args.model}, {summary['devices']} device(s)) of {design.name}")
@@ -154,6 +156,12 @@ def _montecarlo(args) -> int:
             f"catch probability (error < {args.catch_radius_m:g} m): "
             f"{summary['catch_probability']:.4f}  [95% CI {lo:.4f}, {hi:.4f}]"
         )
+        if summary["invalid_throws"]:
+            rules = ", ".join(f"{r} ({c})" for r, c in summary["invalid_by_rule"].items())
+            p_valid = summary["catch_probability_valid"]
+            print(f"invalid throws {summary['invalid_throws']} of {args.n}, not flown and "
+                  f"counted as misses: {rules}; catch probability of the valid throws "
+                  f"{p_valid:.4f}")  # fmt: skip
         print(f"mean catch error {summary['mean_catch_error_m']:.2f} m; "
               f"failed solves {summary['failed_solves']}; "
               f"{summary['throws_per_second']:.0f} throws/s")  # fmt: skip
@@ -168,7 +176,7 @@ def _montecarlo(args) -> int:
 def _simulate(args) -> int:
     from .design_io import load_design
     from .simulate import SimulationOptions
-    from .trajectory import simulate
+    from .trajectory import AVERAGING_MAX_TURN, AVERAGING_MIN_CHI, STATUS, simulate
     from .units import INCH
 
     design = load_design(args.design, args.coefficient_set)
@@ -177,25 +185,37 @@ def _simulate(args) -> int:
     options = SimulationOptions(model=args.model, rtol=args.rtol, atol=args.rtol, t_max=args.t_max)
     flight = simulate(design, throw, options)
 
-    def number(x):
-        x = float(x)
-        return x if x == x else None  # NaN -> null
-
+    warnings = []
+    if not bool(flight.within_validity):
+        warnings.append(
+            "the flight leaves the spin-averaged model's validity domain (tip-speed ratio "
+            f"below {AVERAGING_MIN_CHI} or spin-axis turn rate above {AVERAGING_MAX_TURN} "
+            "of the spin somewhere along it): fly it with --model time-accurate"
+        )
+    if int(flight.status) == STATUS.index("airborne at t_max"):
+        warnings.append(
+            f"still airborne at t_max = {args.t_max:g} s: the outcomes cover only the "
+            "flight so far (raise --t-max)"
+        )
     result = {
         "design": design.name,
         "model": args.model,
-        "flight_time_s": number(flight.flight_time),
-        "landing_point_m": [number(x) for x in flight.landing_point],
-        "end_point_m": [number(x) for x in flight.end_position],
-        "max_distance_m": number(flight.max_distance),
-        "max_height_m": number(flight.max_height),
-        "closest_approach_m": number(flight.closest_approach),
-        "catch_height_m": number(flight.catch_height),
-        "catch_error_m": number(flight.catch_error),
-        "launch_curvature_radius_m": number(flight.launch_curvature_radius),
-        "steps": int(flight.steps),
-        "solver_result": flight.status_name(),
+        "outcome": flight.status_name(),
         "succeeded": bool(flight.succeeded),
+        "within_model_validity": bool(flight.within_validity),
+        "warnings": warnings,
+        "flight_time_s": flight.flight_time,
+        "landing_point_m": flight.landing_point,
+        "end_point_m": flight.end_position,
+        "max_distance_m": flight.max_distance,
+        "max_height_m": flight.max_height,
+        "max_height_time_s": flight.max_height_time,
+        "returned": bool(flight.returned),
+        "closest_approach_m": flight.closest_approach,
+        "catch_height_m": flight.catch_height,
+        "catch_error_m": flight.catch_error,
+        "launch_curvature_radius_m": flight.launch_curvature_radius,
+        "steps": int(flight.steps),
         "spin_rad_s": float(spin),
         "chi_0": float(spin * design.reference_quantities().radius / throw.speed),
     }
@@ -205,32 +225,35 @@ def _simulate(args) -> int:
         plot_flight({args.model: flight}, args.plot, design=design, throw=throw)
         result["plot"] = str(args.plot)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(jsonio.dumps(result, indent=2))
     else:
+        far, top = float(flight.max_distance), float(flight.max_height)
+        apex = float(flight.max_height_time)
         rows = [
             ("design, model", f"{design.name}, {args.model}"),
-            ("solver", f"{result['solver_result']} after {result['steps']} steps"),
-            ("flight time", f"{result['flight_time_s']:.3f} s"),
+            ("outcome", f"{result['outcome']} after {result['steps']} steps"),
+            ("flight time", f"{float(flight.flight_time):.3f} s"),
             ("end point", "(" + ", ".join(f"{x:.2f}" for x in flight.end_position) + ") m"),
-            (
-                "max distance out",
-                f"{result['max_distance_m']:.2f} m = {result['max_distance_m'] / INCH:.0f} in",
-            ),
-            (
-                "max height",
-                f"{result['max_height_m']:.2f} m = {result['max_height_m'] / INCH:.0f} in",
-            ),
+            ("max distance out", f"{far:.2f} m = {far / INCH:.0f} in"),
+            ("max height", f"{top:.2f} m = {top / INCH:.0f} in at {apex:.2f} s"),
             (
                 "closest approach on return",
-                f"{result['closest_approach_m']:.2f} m at height {result['catch_height_m']:.2f} m",
+                f"{float(flight.closest_approach):.2f} m at height "
+                f"{float(flight.catch_height):.2f} m"
+                if result["returned"]
+                else "none (it did not come back)",
             ),
-            ("launch path radius", f"{result['launch_curvature_radius_m']:.1f} m"),
+            ("launch path radius", f"{float(flight.launch_curvature_radius):.1f} m"),
         ]
         width = max(len(k) for k, _ in rows)
         for k, v in rows:
             print(f"{k:<{width}}  {v}")
         if args.plot:
             print(f"{'plot':<{width}}  {args.plot}")
+        for warning in warnings:
+            print(f"boomerang simulate: warning: {warning}", file=sys.stderr)
+    # A flight that did not land or get caught (airborne at t_max, a failed solve, spin
+    # lost) is not a result a script may take for one.
     return 0 if flight.succeeded else 1
 
 
@@ -241,12 +264,16 @@ def _optimize(args) -> int:
 
     if args.study not in studies.STUDIES:
         raise DesignError(f"--study {args.study!r}; allowed: {', '.join(studies.STUDIES)}")
-    if args.iterations is not None and args.iterations < 1:
-        raise DesignError(f"--iterations = {args.iterations}; must be >= 1")
+    # Every stage's count, checked before anything is loaded or traced (a study without
+    # optimiser stages rejects both options).
+    counts = studies.resolve_iterations(
+        args.study, args.iterations, studies.parse_stage_iterations(args.stage_iterations)
+    )
     design = load_design(args.design, args.coefficient_set)
     out = args.out or f"out/{args.study}"
-    kwargs = {} if args.iterations is None else {"iterations": args.iterations}
-    summary = studies.STUDIES[args.study](design=design, out=out, progress=not args.quiet, **kwargs)
+    summary = studies.STUDIES[args.study](
+        design=design, out=out, progress=not args.quiet, stage_iterations=counts
+    )
     for line in studies.report(summary):
         print(line)
     return 0
@@ -286,7 +313,18 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument(
         "--study", default="redesign", help="redesign (default), joint, sweep or robust"
     )
-    optimize.add_argument("--iterations", type=int, default=None, help="optimiser iterations")
+    optimize.add_argument(
+        "--iterations", type=int, default=None, metavar="N",
+        help="iterations of every optimiser stage of the study (>= 2; default: each "
+        "stage's own, below); not for --study sweep, which runs no optimiser",
+    )  # fmt: skip
+    optimize.add_argument(
+        "--stage-iterations", default=None, metavar="STAGE=N[,STAGE=N...]",
+        help="iterations of the named stages, over --iterations. Stages and defaults: "
+        "redesign: averaged=100 (BFGS, averaged model), refine=40 (Adam, time-accurate; "
+        "0 skips it); joint: throw_only=100, design_and_throw=100 (BFGS); robust: "
+        "nominal=40, robust=40 (BFGS); sweep: none",
+    )  # fmt: skip
     optimize.add_argument("--out", default=None, help="output folder (default: out/<study>)")
     optimize.add_argument("--quiet", action="store_true", help="no progress bar")
     optimize.set_defaults(run=_optimize)
@@ -295,7 +333,10 @@ def build_parser() -> argparse.ArgumentParser:
         "montecarlo", help="catch probability over scattered throws and winds (vmapped)"
     )
     _add_throw_arguments(carlo, release_height=1.3)
-    carlo.add_argument("--n", type=int, default=1000, help="number of throws")
+    carlo.add_argument(
+        "--n", type=int, default=1000,
+        help="number of sampled throws (invalid ones are not flown and count as misses)",
+    )  # fmt: skip
     carlo.add_argument("--seed", type=int, default=0, help="jax.random seed")
     carlo.add_argument("--model", choices=["averaged", "time-accurate"], default="averaged")
     carlo.add_argument("--catch-radius-m", type=float, default=1.0, help="a catch: error below")

@@ -2,25 +2,27 @@
 
 The solver's accepted steps are the solution's nodes: times ``t_i``, CG positions
 ``p_i`` and velocities ``v_i = dp/dt``. Between two nodes the position is the cubic
-Hermite interpolant of ``(p_i, v_i)`` and ``(p_{i+1}, v_{i+1})``:
+Hermite interpolant of ``(p_i, v_i)`` and ``(p_{i+1}, v_{i+1})``, in ``s = (t - t_i) / h``
+with ``h = t_{i+1} - t_i``:
 
-    p(t) = h00(s) p_i + h10(s) h v_i + h01(s) p_{i+1} + h11(s) h v_{i+1},
-    s = (t - t_i) / h,  h = t_{i+1} - t_i,
+    p(s) = p_i + h v_i s + (3 (p_{i+1} - p_i) - h (2 v_i + v_{i+1})) s^2
+               + (2 (p_i - p_{i+1}) + h (v_i + v_{i+1})) s^3,
 
-with ``h00 = 2s^3 - 3s^2 + 1``, ``h10 = s^3 - 2s^2 + s``, ``h01 = -2s^3 + 3s^2`` and
-``h11 = s^3 - s^2``: third-order accurate in ``h`` and continuously differentiable
-across nodes. An extremum of a smooth function ``f(p(t))`` is found at the best node
-and refined on the two intervals beside it (a scan, then Newton on ``d f / dt = 0``).
+third-order accurate in ``h`` and continuously differentiable across nodes. The
+measured quantity is a height-like linear function ``f = e . p`` or a squared distance
+``f = sum_k w_k (p_k - c_k)^2`` (horizontal distance from the thrower, distance from the
+catch point), both with closed-form derivatives in ``s``. An extremum is found at the
+best node and refined on the two intervals beside it: a scan, then Newton on
+``df/ds = 0``.
 
-Gradients. The refined time ``t*`` is found under ``stop_gradient``. At an interior
-stationary point it carries the implicit-function derivative ``d t* = -d g / (dg/dt)``
-with ``g = d f / dt``, and the value ``f(p(t*))`` the exact derivative of the extremum
-(``g = 0`` there, so the time's derivative drops out: the envelope theorem). At a node
-(the release, or the end, whose time is the event's, differentiable), ``t*`` is that
-node's time.
+Gradients. The refined ``s*`` is found under ``stop_gradient``. At an interior
+stationary point it carries the implicit-function derivative ``d s* = -d g / (dg/ds)``
+with ``g = df/ds``, and the value ``f(p(s*))`` the exact derivative of the extremum
+(``g = 0`` there, so the position's derivative drops out: the envelope theorem). At a
+node (the release, or the end, whose time and state are the event's, differentiable),
+the value and time are the node's.
 """
 
-from collections.abc import Callable
 from typing import NamedTuple
 
 import jax
@@ -30,23 +32,28 @@ SCAN_POINTS = 9  # per interval, before Newton
 NEWTON_STEPS = 3
 
 
-def hermite(t, t0, t1, p0, p1, v0, v1):
-    """Cubic Hermite interpolant at ``t`` of positions ``p0, p1`` and velocities
-    ``v0, v1`` at times ``t0 < t1`` (the module docstring's equation)."""
-    h = t1 - t0
-    s = (t - t0) / h
-    s2, s3 = s * s, s * s * s
-    return (
-        (2.0 * s3 - 3.0 * s2 + 1.0) * p0
-        + (s3 - 2.0 * s2 + s) * h * v0
-        + (-2.0 * s3 + 3.0 * s2) * p1
-        + (s3 - s2) * h * v1
-    )
+class Measure(NamedTuple):
+    """``f(p) = weights . p`` (``squared=False``) or ``sum weights (p - centre)^2``."""
+
+    weights: jax.Array
+    centre: jax.Array
+    squared: bool
+
+
+def height() -> Measure:
+    """The CG height, ``p_z``."""
+    return Measure(jnp.array([0.0, 0.0, 1.0]), jnp.zeros(3), False)
+
+
+def squared_distance(centre, horizontal: bool = False) -> Measure:
+    """The squared distance from ``centre`` (in plan view if ``horizontal``)."""
+    weights = jnp.array([1.0, 1.0, 0.0 if horizontal else 1.0])
+    return Measure(weights, jnp.asarray(centre, dtype=float), True)
 
 
 class Extremum(NamedTuple):
-    """An extremum of ``objective(p(t))``: its value, its time, the position there and
-    the index of the best node."""
+    """An extremum of a `Measure` along the flight: its value, its time, the position
+    there and the index of the best node."""
 
     value: jax.Array
     time: jax.Array
@@ -54,81 +61,87 @@ class Extremum(NamedTuple):
     index: jax.Array
 
 
-def node_extremum(objective: Callable, times, position, velocity, mask, maximise: bool) -> Extremum:
-    """The largest (``maximise``) or smallest ``objective(p(t))`` over the nodes where
-    ``mask`` holds and the interpolant between neighbouring such nodes.
+def hermite_coefficients(t0, t1, p0, p1, v0, v1):
+    """``(c0, c1, c2, c3)`` of ``p(s) = c0 + c1 s + c2 s^2 + c3 s^3`` on ``[t0, t1]``."""
+    h = t1 - t0
+    return p0, h * v0, 3.0 * (p1 - p0) - h * (2.0 * v0 + v1), 2.0 * (p0 - p1) + h * (v0 + v1)
+
+
+def _derivatives(measure: Measure, c, s):
+    """``f, df/ds, d2f/ds2`` of the measure along the cubic ``c`` at ``s``."""
+    p = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+    dp = c[1] + s * (2.0 * c[2] + 3.0 * s * c[3])
+    ddp = 2.0 * c[2] + 6.0 * s * c[3]
+    w = measure.weights
+    if not measure.squared:
+        return jnp.dot(w, p), jnp.dot(w, dp), jnp.dot(w, ddp)
+    r = p - measure.centre
+    return jnp.dot(w, r * r), 2.0 * jnp.dot(w, r * dp), 2.0 * jnp.dot(w, dp * dp + r * ddp)
+
+
+def _refine(measure: Measure, c, sign):
+    """The best ``s`` in [0, 1] for ``sign * f`` (constant coefficients ``c``)."""
+    scan = jnp.linspace(0.0, 1.0, SCAN_POINTS)
+    values = jax.vmap(lambda s: _derivatives(measure, c, s)[0])(scan)
+    best = scan[jnp.argmax(sign * values)]
+    s = best
+    for _ in range(NEWTON_STEPS):
+        _, g, dg = _derivatives(measure, c, s)
+        ok = sign * dg < 0  # curving the right way: a step toward the extremum
+        s = jnp.clip(s - jnp.where(ok, g / jnp.where(ok, dg, 1.0), 0.0), 0.0, 1.0)
+    better = sign * _derivatives(measure, c, s)[0] >= sign * _derivatives(measure, c, best)[0]
+    return jnp.where(better, s, best)
+
+
+def node_extremum(measure: Measure, times, position, velocity, mask, maximise: bool) -> Extremum:
+    """The largest (``maximise``) or smallest ``measure`` over the nodes where ``mask``
+    holds and the interpolant between neighbouring such nodes.
 
     ``times`` (n,), ``position`` and ``velocity`` (n, 3) are the nodes (entries after
-    the flight may be ``inf``: they must be masked out). ``objective`` maps one position
-    to a number and must be smooth. With no node in ``mask`` the result is node 0's.
+    the flight may be ``inf``: they must be masked out). With no node in ``mask`` the
+    result is node 0's.
     """
     sign = 1.0 if maximise else -1.0
     n = times.shape[0]
-    node_values = jax.vmap(objective)(jnp.where(mask[:, None], position, position[:1]))
+    safe = jnp.where(mask[:, None], position, position[:1])
+    node_values = jax.vmap(lambda p: _derivatives(measure, (p, 0.0, 0.0, 0.0), 0.0)[0])(safe)
     k = jnp.argmax(jnp.where(mask, sign * node_values, -jnp.inf))
     # The intervals beside node k that lie inside the mask; the others collapse onto k.
     lo, hi = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
-    lo = jnp.where(mask[lo], lo, k)
-    hi = jnp.where(mask[hi], hi, k)
-    idx = jnp.stack([lo, k, hi])
+    idx = jnp.stack([jnp.where(mask[lo], lo, k), k, jnp.where(mask[hi], hi, k)])
     t, p, v = times[idx], position[idx], velocity[idx]
 
     def interval(j):
-        """Nodes of interval j (0: lo..k, 1: k..hi); a collapsed interval is given a
-        unit length so that its interpolant is finite (and constant)."""
-        t0, t1 = t[j], t[j + 1]
-        collapsed = ~(t1 > t0)
-        t1 = jnp.where(collapsed, t0 + 1.0, t1)
+        """Interval j (0: before k, 1: after); a collapsed one (no neighbour) is the
+        constant node, given unit length so that everything stays finite."""
+        collapsed = ~(t[j + 1] > t[j])
+        t1 = jnp.where(collapsed, t[j] + 1.0, t[j + 1])
         p1 = jnp.where(collapsed, p[j], p[j + 1])
         v0 = jnp.where(collapsed, 0.0, v[j])
         v1 = jnp.where(collapsed, 0.0, v[j + 1])
-        return t0, t1, p[j], p1, v0, v1
+        return t[j], t1, hermite_coefficients(t[j], t1, p[j], p1, v0, v1)
 
-    def along(j, nodes, s):
-        t0, t1, p0, p1, v0, v1 = nodes
-        return objective(hermite(s, t0, t1, p0, p1, v0, v1))
+    intervals = [interval(j) for j in (0, 1)]
+    frozen = [jax.lax.stop_gradient(c) for _, _, c in intervals]
+    s_best = [_refine(measure, c, sign) for c in frozen]
+    scores = jnp.stack(
+        [sign * _derivatives(measure, c, s)[0] for c, s in zip(frozen, s_best, strict=True)]
+    )
+    j = jnp.argmax(scores)
 
-    def refine(j):
-        nodes = jax.lax.stop_gradient(interval(j))
-        t0, t1 = nodes[0], nodes[1]
-        scan = t0 + (t1 - t0) * jnp.linspace(0.0, 1.0, SCAN_POINTS)
-        values = jax.vmap(lambda s: along(j, nodes, s))(scan)
-        best = scan[jnp.argmax(sign * values)]
-
-        def newton(_, s):
-            slope = lambda u: jax.jvp(lambda w: along(j, nodes, w), (u,), (1.0,))[1]  # noqa: E731
-            g, dg = jax.jvp(slope, (s,), (1.0,))
-            ok = sign * dg < 0  # curving the right way: a step toward the extremum
-            step = jnp.where(ok, -g / jnp.where(ok, dg, 1.0), 0.0)
-            return jnp.clip(s + step, t0, t1)
-
-        s = jax.lax.fori_loop(0, NEWTON_STEPS, newton, best)
-        better = sign * along(j, nodes, s) >= sign * along(j, nodes, best)
-        return jnp.where(better, s, best)
-
-    candidates = jnp.stack([refine(0), refine(1)])
-    frozen = [jax.lax.stop_gradient(interval(j)) for j in (0, 1)]
-    scores = jnp.stack([sign * along(j, frozen[j], candidates[j]) for j in (0, 1)])
-    j_best = jnp.argmax(scores)
-    t_star = candidates[j_best]
-
-    # t* by the implicit function theorem where it is an interior stationary point of
-    # the interpolant, or the node it sits on (the end node's time is differentiable:
-    # an event time); the value there, whose derivative at an interior t* is the
-    # envelope theorem's.
-    def time_on(j):
-        nodes = interval(j)
-        slope = lambda u: jax.jvp(lambda w: along(j, nodes, w), (u,), (1.0,))[1]  # noqa: E731
-        g, dg = jax.jvp(slope, (t_star,), (1.0,))
+    def at(j):
+        t0, t1, c = intervals[j]
+        s = s_best[j]
+        _, g, dg = _derivatives(measure, c, s)
         dg = jax.lax.stop_gradient(dg)
-        t0, t1 = jax.lax.stop_gradient(nodes[0]), jax.lax.stop_gradient(nodes[1])
-        interior = (t_star > t0) & (t_star < t1) & (sign * dg < 0)
-        # A Newton step whose value is zero: t* itself, with the derivative -dg / g'.
-        shift = (g - jax.lax.stop_gradient(g)) / jnp.where(interior, dg, 1.0)
-        on_node = jnp.where(t_star >= t1, nodes[1], jnp.where(t_star <= t0, nodes[0], t_star))
-        return jnp.where(interior, t_star - shift, on_node)
+        interior = (s > 0.0) & (s < 1.0) & (sign * dg < 0)
+        # A Newton step whose value is zero: s* itself, with the derivative -dg / g'.
+        s = jnp.where(
+            interior, s - (g - jax.lax.stop_gradient(g)) / jnp.where(interior, dg, 1.0), s
+        )
+        where = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+        return _derivatives(measure, c, s)[0], t0 + s * (t1 - t0), where
 
-    time = jnp.where(j_best == 0, time_on(0), time_on(1))
-    value = jnp.where(j_best == 0, along(0, interval(0), time), along(1, interval(1), time))
-    where = [hermite(time, *interval(j)[:2], *interval(j)[2:]) for j in (0, 1)]
-    return Extremum(value, time, jnp.where(j_best == 0, where[0], where[1]), k)
+    (v0, t0, p0), (v1, t1, p1) = at(0), at(1)
+    pick = lambda a, b: jnp.where(j == 0, a, b)  # noqa: E731
+    return Extremum(pick(v0, v1), pick(t0, t1), pick(p0, p1), k)

@@ -36,10 +36,10 @@ from . import simulate as sim
 from .validation import DesignError
 
 # The spin-averaged model's validity domain, measured against the time-accurate model
-# (`python experiments/averaged_validity.py`: two designs, two throws, 16 spins each): with
-# the averaged landing point within 20% of the flight's size of the time-accurate one as
-# the criterion, these bounds misclassify 3 and 2 of 63 flights. A closer agreement
-# (10%) has no threshold that holds for both designs (README, Flight models).
+# (`python experiments/averaged_validity.py`: two designs, two throws, 16 spins each):
+# the best single thresholds for an averaged landing point within 20% of the flight's
+# size of the time-accurate one. No threshold holds for both designs at 10% (README,
+# Simulator, has the misclassification counts).
 AVERAGING_MIN_CHI = 0.17  # tip-speed ratio omega R / |v_air| along the flight
 AVERAGING_MAX_TURN = 0.076  # spin-axis turn rate |d d3/dt| over the spin rate
 
@@ -100,6 +100,12 @@ class Trajectory(eqx.Module):
 
 def _safe_norm(x):
     return jnp.sqrt(jnp.sum(x * x, axis=-1) + 1e-30)
+
+
+def _root(squared):
+    """A distance from its square, with a finite gradient at 0 (a release from the
+    point measured from)."""
+    return jnp.sqrt(squared + 1e-30)
 
 
 def _horizontal_distance(p):
@@ -208,26 +214,26 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
     end = solution.end_state.position
     nodes = (solution.step_times, solution.step_position, solution.step_velocity)
     on_flight = jnp.isfinite(solution.step_times)
-    far = extrema.node_extremum(_horizontal_distance, *nodes, on_flight, maximise=True)
-    top = extrema.node_extremum(lambda p: p[2], *nodes, on_flight, maximise=True)
+    plan = extrema.squared_distance(jnp.zeros(3), horizontal=True)
+    far = extrema.node_extremum(plan, *nodes, on_flight, maximise=True)
+    top = extrema.node_extremum(extrema.height(), *nodes, on_flight, maximise=True)
+    max_distance = _root(far.value)
     # The return leg starts at the farthest point; if that is the end (it never came
     # back), the return leg is the end point alone.
     end_distance = _horizontal_distance(end)
-    has_return_leg = end_distance < far.value
+    has_return_leg = end_distance < max_distance
     index = jnp.arange(on_flight.shape[0])
     returning = on_flight & (index >= far.index) & has_return_leg
-    close = extrema.node_extremum(_horizontal_distance, *nodes, returning, maximise=False)
-    closest = jnp.where(has_return_leg, close.value, end_distance)
+    close = extrema.node_extremum(plan, *nodes, returning, maximise=False)
+    closest = jnp.where(has_return_leg, _root(close.value), end_distance)
     catch_height = jnp.where(has_return_leg, close.position[2], end[2])
-
-    def gap(p):  # 0 at a release from the catch point: keep its gradient finite
-        return _safe_norm(p - options.catch_point)
-
-    catch = extrema.node_extremum(gap, *nodes, returning, maximise=False)
-    catch_error = jnp.where(has_return_leg, catch.value, gap(end))
+    to_catch = extrema.squared_distance(options.catch_point)
+    catch = extrema.node_extremum(to_catch, *nodes, returning, maximise=False)
+    end_error = _safe_norm(end - options.catch_point)
+    catch_error = jnp.where(has_return_leg, _root(catch.value), end_error)
     # A return worth the name: the path's own wobble brings the end a few centimetres
     # nearer than the farthest point of a flight that never turned back.
-    returned = end_distance < far.value - radius
+    returned = end_distance < max_distance - radius
 
     curvature = jnp.mean(_ground_track_curvature(solution.launch_states.velocity, launch_acc))
 
@@ -267,7 +273,7 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
         flight_time=solution.end_time,
         end_position=end,
         landing_point=jnp.where(landed, end, jnp.nan),
-        max_distance=far.value,
+        max_distance=max_distance,
         max_height=top.value,
         max_height_time=top.time,
         returned=returned,

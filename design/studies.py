@@ -11,6 +11,9 @@ flights that crash near the thrower), and then checks the result with the
 time-accurate model.
 """
 
+import operator
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import equinox as eqx
@@ -27,9 +30,108 @@ from boomerang_jax.simulate import SimulationOptions
 from boomerang_jax.throw import paper_throw
 from boomerang_jax.trajectory import simulate
 from boomerang_jax.units import DEGREE, INCH, MPH
+from boomerang_jax.validation import DesignError
 
 CATCH_HEIGHT = 1.3  # m, chest height: the default catch point and the release height
 MODELS = ("averaged", "time-accurate")
+
+
+# -- the optimiser stages of each study and their iteration counts ---------------------------
+@dataclass(frozen=True)
+class Stage:
+    """One optimiser stage of a study: its name (the key of ``--stage-iterations`` and of
+    the summary's ``stage_iterations``), its default iteration count, what it runs, and
+    whether 0 iterations skips it."""
+
+    name: str
+    default: int
+    what: str
+    optional: bool = False
+
+
+#: Each study's optimiser stages in the order they run, with their default iteration
+#: counts. `sweep` runs no optimiser, so it has none. (The screens are not iterative:
+#: one vmapped batch.)
+STAGES = {
+    "redesign": (
+        Stage("averaged", 100, "BFGS on the spin-averaged model"),
+        Stage("refine", 40, "Adam on the time-accurate model", optional=True),
+    ),
+    "joint": (
+        Stage("throw_only", 100, "BFGS: (a) the throw alone"),
+        Stage("design_and_throw", 100, "BFGS: (b) design and throw over the stencil"),
+    ),
+    "sweep": (),
+    "robust": (
+        Stage("nominal", 40, "BFGS: the returning design and throw"),
+        Stage("robust", 40, "BFGS: the mean catch error over the scatter"),
+    ),
+}
+#: The fewest iterations a stage runs: BFGS's first iteration only evaluates its start
+#: (one iteration records no history), Adam's schedule needs a warm-up and a decay step.
+MIN_ITERATIONS = 2
+
+
+def parse_stage_iterations(text: str | None) -> dict[str, int]:
+    """``"averaged=60,refine=10"`` (``--stage-iterations``) as ``{"averaged": 60,
+    "refine": 10}``; ``None`` or ``""`` as ``{}``."""
+    counts = {}
+    for item in (text or "").split(","):
+        name, sep, value = (part.strip() for part in item.partition("="))
+        if not item.strip():
+            continue
+        try:
+            n = int(value)
+        except ValueError:
+            n = None
+        if not sep or not name or n is None:
+            raise DesignError(f"--stage-iterations {text!r}; expected STAGE=N[,STAGE=N...]")
+        if name in counts:
+            raise DesignError(f"--stage-iterations {text!r} names the stage {name!r} twice")
+        counts[name] = n
+    return counts
+
+
+def resolve_iterations(
+    study: str, iterations: int | None = None, stage_iterations: Mapping[str, int] | None = None
+) -> dict[str, int]:
+    """The iteration count of every optimiser stage of ``study`` (`STAGES`, in order),
+    as ``boomerang optimize`` runs it: each stage's default; with ``iterations``
+    (``--iterations``) every stage runs that many; the stages named in
+    ``stage_iterations`` (``--stage-iterations``) run theirs, over ``iterations``.
+    Raises `DesignError`, one line naming the option, for a count below
+    `MIN_ITERATIONS` (0 is allowed for an optional stage: it skips it), a stage the
+    study does not have, or any count for a study without optimiser stages."""
+    if study not in STAGES:
+        raise DesignError(f"--study {study!r}; allowed: {', '.join(STAGES)}")
+    stages = {stage.name: stage for stage in STAGES[study]}
+    given = dict(stage_iterations or {})
+    if not stages and (iterations is not None or given):
+        option = "--iterations" if iterations is not None else "--stage-iterations"
+        raise DesignError(f"{option} does not apply to --study {study}: it runs no optimiser")
+
+    def count(value, option: str, optional: bool) -> int:
+        try:
+            n = operator.index(value)
+        except TypeError:
+            raise DesignError(f"{option} = {value!r}; must be a whole number") from None
+        if n < MIN_ITERATIONS and not (optional and n == 0):
+            skip = " (or 0 to skip the stage)" if optional else ""
+            raise DesignError(f"{option} = {n}; must be >= {MIN_ITERATIONS}{skip}")
+        return n
+
+    if iterations is not None:
+        iterations = count(iterations, "--iterations", optional=False)
+    for name, value in given.items():
+        if name not in stages:
+            raise DesignError(
+                f"--stage-iterations: --study {study} has no stage {name!r}; "
+                f"its stages: {', '.join(stages)}"
+            )
+        given[name] = count(value, f"--stage-iterations {name}", stages[name].optional)
+    default = {name: stage.default if iterations is None else iterations
+               for name, stage in stages.items()}  # fmt: skip
+    return default | given
 
 
 # -- shared pieces --------------------------------------------------------------------------
@@ -231,27 +333,30 @@ def returning_flight(options: SimulationOptions, radius=(10.0, 15.0), mass=(0.04
 
 def redesign(
     design=None,
-    iterations=100,
+    iterations=None,
     out="design/out/redesign",
     samples=2048,
-    refine_iterations=40,
     progress=True,
+    stage_iterations=None,
 ):
     """Study 1: redesign the V-boomerang (thickness, camber, chord) and its 60 mph throw
     for a 10-15 m flight path that returns to the hand: a seeded screen of ``samples``
-    points, ``iterations`` of BFGS on the spin-averaged model, then
-    ``refine_iterations`` of Adam on the time-accurate model from there."""
+    points, BFGS on the spin-averaged model (stage ``averaged``, 100 iterations), then
+    Adam on the time-accurate model from there (stage ``refine``, 40; 0 skips it).
+    ``iterations`` sets every stage, ``stage_iterations`` named ones
+    (`resolve_iterations`)."""
+    counts = resolve_iterations("redesign", iterations, stage_iterations)
     design = load_design("vassberg_v") if design is None else design
     space = redesign_space(design)
     averaged = opt.Problem(space, returning_flight(SimulationOptions(model="averaged")))
     z0, losses = screen(averaged, samples)
-    stage1 = opt.bfgs(averaged, iterations=iterations, z0=z0, progress=progress)
+    stage1 = opt.bfgs(averaged, iterations=counts["averaged"], z0=z0, progress=progress)
     result = stage1
-    if refine_iterations:
+    if counts["refine"]:
         accurate = opt.Problem(space, returning_flight(SimulationOptions(model="time-accurate")))
         result = opt.adam(
             accurate,
-            iterations=refine_iterations,
+            iterations=counts["refine"],
             learning_rate=0.01,
             rounds=1,
             b2=0.999,  # the time-accurate objective is rougher: average its gradients longer
@@ -260,6 +365,7 @@ def redesign(
         )
     d_before, d_after = space.design, result.design
     extra = {
+        "stage_iterations": counts,
         "table_ii_design": flight_numbers(design, hand_throw(design), "averaged"),
         "screen": {"samples": samples, "seed": 0, "best_loss": float(np.min(losses)),
                    "start": space.describe(z0)},
@@ -290,7 +396,7 @@ def redesign(
         (space.design, space.throw),
         Path(out),
         extra,
-        ("time-accurate", "averaged") if refine_iterations else ("averaged", "time-accurate"),
+        ("time-accurate", "averaged") if counts["refine"] else ("averaged", "time-accurate"),
     )
 
 
@@ -350,16 +456,26 @@ def stencil_errors(design, throw, options):
     return jax.vmap(one)(factors)
 
 
-def joint(design=None, iterations=100, out="design/out/joint", samples=1024, progress=True):
+def joint(
+    design=None,
+    iterations=None,
+    out="design/out/joint",
+    samples=1024,
+    progress=True,
+    stage_iterations=None,
+):
     """Study 2: (a) the throw that returns the design to the hand (release angles and
     spin free, as Hubbard and Moore did by Newton iteration for one boomerang), then (b)
     design and throw together for the smallest RMS catch error over `STENCIL`'s range
     of throws (speed +-10%, inclination and elevation +-3 deg). Both keep study 1's
     constraints on the nominal flight (`returning_flight`: a 10-15 m path that comes
     back above ground): without the path-radius band the optimiser returns the
-    boomerang by a vertical loop, up 35 m and back down over the thrower."""
+    boomerang by a vertical loop, up 35 m and back down over the thrower. BFGS in
+    both (stages ``throw_only`` and ``design_and_throw``, 100 iterations each;
+    ``iterations`` sets both, ``stage_iterations`` named ones: `resolve_iterations`)."""
     from boomerang_jax.plotting import save_figure, subplots, write_json
 
+    counts = resolve_iterations("joint", iterations, stage_iterations)
     design = derived_mass(load_design("vassberg_v") if design is None else design)
     options = SimulationOptions(model="averaged")
     base_throw = hand_throw(design)
@@ -369,7 +485,7 @@ def joint(design=None, iterations=100, out="design/out/joint", samples=1024, pro
     throw_space = DesignSpace(THROW_VARIABLES, design, base_throw)
     throw_problem = opt.Problem(throw_space, returning)
     z0, _ = screen(throw_problem, samples)
-    throw_only = opt.bfgs(throw_problem, iterations=iterations, z0=z0, progress=progress)
+    throw_only = opt.bfgs(throw_problem, iterations=counts["throw_only"], z0=z0, progress=progress)
 
     def robust(design, throw):
         errors = stencil_errors(design, throw, options)
@@ -385,7 +501,7 @@ def joint(design=None, iterations=100, out="design/out/joint", samples=1024, pro
         lambda z: opt._lagrangian(problem, z, jnp.zeros(n_constraints), 10.0)[0]
     )
     z1 = min([space.initial(), z_screen], key=lambda z: float(start_loss(z)))
-    both = opt.bfgs(problem, iterations=iterations, z0=z1, progress=progress)
+    both = opt.bfgs(problem, iterations=counts["design_and_throw"], z0=z1, progress=progress)
     final_design = validated(both.design)
     validated(throw_only.throw), validated(both.throw)
     design_file = save_design(
@@ -427,6 +543,7 @@ def joint(design=None, iterations=100, out="design/out/joint", samples=1024, pro
     summary = {
         "study": "joint",
         "design": design.name,
+        "stage_iterations": counts,
         "throw_only": _stage(
             throw_space, throw_only, design, dict(zip(labels, ea.tolist(), strict=True))
         ),
@@ -444,13 +561,22 @@ def joint(design=None, iterations=100, out="design/out/joint", samples=1024, pro
 
 
 # -- study 3: a vmapped sweep of two design numbers --------------------------------------------
-def sweep(design=None, iterations=None, out="design/out/sweep", n=15, progress=True):
+def sweep(
+    design=None,
+    iterations=None,
+    out="design/out/sweep",
+    n=15,
+    progress=True,
+    stage_iterations=None,
+):
     """Study 3: Eqn 63's radius, the simulated path radius and the catch error of the
     paper's throw (from chest height) over a grid of C_l0 and mass (``mass`` scales
     Table II's mass and inertia; a design without an override sweeps density), all
-    vmapped, with their gradients as arrows. ``iterations`` is unused (no optimiser)."""
+    vmapped, with their gradients as arrows. No optimiser: ``iterations`` or
+    ``stage_iterations`` given raise `DesignError` (`resolve_iterations`)."""
     from boomerang_jax.plotting import save_figure, subplots, write_json
 
+    resolve_iterations("sweep", iterations, stage_iterations)
     design = load_design("vassberg_v") if design is None else design
     second = "mass" if design.mass_override is not None else "density"
     base = float(design.mass_override.mass) if second == "mass" else float(design.density)
@@ -519,28 +645,32 @@ def sweep(design=None, iterations=None, out="design/out/sweep", n=15, progress=T
 # -- study 4: robust redesign for a thrower's scatter (Monte-Carlo) ------------------------------
 def robust(
     design=None,
-    iterations=40,
+    iterations=None,
     out="design/out/robust",
     samples=2048,
     crn=64,
     fresh=2000,
     progress=True,
+    stage_iterations=None,
 ):
     """Robust redesign: study 1's returning design and throw (screen + BFGS on the
     averaged model), then design and nominal throw together for the smallest mean
     catch error over ``crn`` common-random-number throws of
     `boomerang_jax.montecarlo.realistic_scatter` (the same offsets from the nominal at
     every iteration, so the gradient is not noise); before and after measured on
-    ``fresh`` new throws (another key) with their Wilson intervals."""
+    ``fresh`` new throws (another key) with their Wilson intervals. BFGS in both
+    (stages ``nominal`` and ``robust``, 40 iterations each; ``iterations`` sets both,
+    ``stage_iterations`` named ones: `resolve_iterations`)."""
     from boomerang_jax import montecarlo as mc
     from boomerang_jax.plotting import save_figure, subplots, write_json
 
+    counts = resolve_iterations("robust", iterations, stage_iterations)
     design = load_design("vassberg_v") if design is None else design
     space = redesign_space(design)
     options = SimulationOptions(model="averaged")
     nominal_problem = opt.Problem(space, returning_flight(options))
     z0, _ = screen(nominal_problem, samples)
-    nominal = opt.bfgs(nominal_problem, iterations=iterations, z0=z0, progress=progress)
+    nominal = opt.bfgs(nominal_problem, iterations=counts["nominal"], z0=z0, progress=progress)
 
     scatter = mc.realistic_scatter(nominal.throw, nominal.design)
     drawn = scatter.sample(jax.random.key(0), crn)
@@ -563,14 +693,23 @@ def robust(
             "release_height": throw.release_height,
         }  # fmt: skip
         numbers = {k: current[k] + offsets[k] for k in offsets} | winds
+        # A sampled throw nobody can make (e.g. inclination below elevation) is flown as
+        # the nominal throw, so its numbers stay finite, and scored as the worst valid
+        # throw: the optimiser gains nothing by pushing samples out of the valid set.
+        valid = mc.valid_throws(design, throw, numbers)
+        numbers = {
+            k: jnp.where(valid, v, current[k]) if k in current else v for k, v in numbers.items()
+        }
         errors = mc.catch_errors(design, throw, numbers, options)
+        worst = jnp.max(jnp.where(valid, errors, -jnp.inf))
+        errors = jnp.where(valid, errors, worst)
         _, constraints = returning(design, throw)
         # The mean catch error, not the smooth catch probability: with a few catches in
-        # 64 throws the probability's gradient is nearly flat (tried: 0.35% -> 0.45%).
+        # 64 throws the probability's gradient is nearly flat.
         return jnp.mean(errors), constraints
 
     problem = opt.Problem(space, robust_objective)
-    result = opt.bfgs(problem, iterations=iterations, z0=nominal.z, progress=progress)
+    result = opt.bfgs(problem, iterations=counts["robust"], z0=nominal.z, progress=progress)
     final_design = validated(result.design)
     validated(result.throw)
     out = Path(out)
@@ -600,6 +739,7 @@ def robust(
             "catch_error_m")  # fmt: skip
     summary = {
         "study": "robust",
+        "stage_iterations": counts,
         "scatter": {"kind": "realistic_scatter", "std_si": scatter.spreads()},
         "common_random_numbers": crn,
         "fresh_samples": fresh,
@@ -628,6 +768,9 @@ def report(summary: dict) -> list[str]:
     """A few lines for the terminal."""
     where = Path(summary.get("design_file", summary.get("json", "."))).parent
     lines = [f"study {summary['study']}: written to {where}"]
+    if summary.get("stage_iterations"):
+        lines.append("  iterations: " + ", ".join(
+            f"{stage} {n}" for stage, n in summary["stage_iterations"].items()))  # fmt: skip
     for stage in ("before", "after"):
         for model, n in summary.get(stage, {}).items():
             lines.append(

@@ -69,7 +69,8 @@ def test_theory_bad_input_is_one_line(capsys, args, message):
 
 SIMULATE_KEYS = [
     "flight_time_s", "landing_point_m", "max_distance_m", "max_height_m", "closest_approach_m",
-    "launch_curvature_radius_m", "steps", "solver_result",
+    "launch_curvature_radius_m", "steps", "outcome", "succeeded", "returned",
+    "max_height_time_s", "within_model_validity", "warnings",
 ]  # fmt: skip
 
 
@@ -78,7 +79,8 @@ def test_simulate_json_and_plot(tmp_path, capsys):
     assert main(["simulate", "--model", "averaged", "--json", "--plot", str(plot)]) == 0
     result = json.loads(capsys.readouterr().out)
     assert all(key in result for key in SIMULATE_KEYS)
-    assert result["solver_result"] == "landed" and len(result["landing_point_m"]) == 3
+    assert result["outcome"] == "landed" and result["succeeded"] and not result["warnings"]
+    assert len(result["landing_point_m"]) == 3
     np.testing.assert_allclose(result["chi_0"], 1.0, rtol=1e-3)  # 88 rad/s at 60 mph, R = 12 in
     assert plot.stat().st_size > 10_000
 

@@ -262,3 +262,130 @@ def test_optimised_flight_is_reproduced_by_boomerang_simulate(redesign_space, tm
 def test_optimize_cli_rejects_an_unknown_study(capsys):
     assert cli.main(["optimize", "--study", "nonsense"]) == 2
     assert "allowed: redesign, joint, sweep, robust" in capsys.readouterr().err
+
+
+# -- iteration counts of the studies' stages (issue 12) ------------------------------------------
+def test_iterations_resolve_for_every_stage():
+    assert set(studies.STAGES) == set(studies.STUDIES)
+    # No flags: each stage's default, as before.
+    assert studies.resolve_iterations("redesign") == {"averaged": 100, "refine": 40}
+    assert studies.resolve_iterations("joint") == {"throw_only": 100, "design_and_throw": 100}
+    assert studies.resolve_iterations("robust") == {"nominal": 40, "robust": 40}
+    assert studies.resolve_iterations("sweep") == {}
+    # --iterations reaches every stage; --stage-iterations names stages over it.
+    for study, stages in studies.STAGES.items():
+        if stages:
+            counts = studies.resolve_iterations(study, studies.MIN_ITERATIONS)
+            assert counts == {s.name: studies.MIN_ITERATIONS for s in stages}
+    named = studies.parse_stage_iterations("refine=0, averaged=7")
+    assert studies.resolve_iterations("redesign", None, named) == {"averaged": 7, "refine": 0}
+    assert studies.resolve_iterations("redesign", 5, {"refine": 3}) == {"averaged": 5, "refine": 3}
+    assert studies.parse_stage_iterations(None) == {}
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--iterations", "0"], "--iterations = 0; must be >= 2"),
+        (["--iterations", "-5"], "--iterations = -5; must be >= 2"),
+        (["--iterations", "1"], "--iterations = 1; must be >= 2"),
+        (["--study", "sweep", "--iterations", "5"],
+         "--iterations does not apply to --study sweep: it runs no optimiser"),
+        (["--study", "sweep", "--stage-iterations", "refine=5"],
+         "--stage-iterations does not apply to --study sweep"),
+        (["--stage-iterations", "polish=5"],
+         "--study redesign has no stage 'polish'; its stages: averaged, refine"),
+        (["--study", "joint", "--stage-iterations", "refine=0"], "--study joint has no stage"),
+        (["--stage-iterations", "averaged=0"], "--stage-iterations averaged = 0; must be >= 2"),
+        (["--stage-iterations", "refine=1"], "must be >= 2 (or 0 to skip the stage)"),
+        (["--stage-iterations", "refine"], "expected STAGE=N[,STAGE=N...]"),
+        (["--stage-iterations", "refine=2,refine=3"], "names the stage 'refine' twice"),
+    ],
+)  # fmt: skip
+def test_optimize_rejects_iterations_a_study_cannot_run(capsys, monkeypatch, args, message):
+    def never(**kwargs):
+        raise AssertionError("the study ran")
+
+    monkeypatch.setitem(studies.STUDIES, "redesign", never)
+    monkeypatch.setitem(studies.STUDIES, "sweep", never)
+    monkeypatch.setitem(studies.STUDIES, "joint", never)
+    assert cli.main(["optimize", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "args,counts",
+    [
+        ([], {"averaged": 100, "refine": 40}),
+        (["--iterations", "2"], {"averaged": 2, "refine": 2}),
+        (["--iterations", "3", "--stage-iterations", "refine=0"], {"averaged": 3, "refine": 0}),
+        (["--study", "robust", "--iterations", "4"], {"nominal": 4, "robust": 4}),
+        (["--study", "sweep"], {}),
+    ],
+)
+def test_optimize_passes_every_stage_its_count(tmp_path, capsys, monkeypatch, args, counts):
+    received = {}
+
+    def study(design, out, progress, stage_iterations):
+        received.update(stage_iterations)
+        return {"study": "stub", "json": str(tmp_path / "stub.json"),
+                "stage_iterations": stage_iterations}  # fmt: skip
+
+    for name in studies.STUDIES:
+        monkeypatch.setitem(studies.STUDIES, name, study)
+    assert cli.main(["optimize", "--quiet", "--out", str(tmp_path), *args]) == 0
+    assert received == counts
+    if counts:
+        line = ", ".join(f"{k} {v}" for k, v in counts.items())
+        assert f"iterations: {line}" in capsys.readouterr().out
+
+
+def test_optimize_help_lists_every_stage_default(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["optimize", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for stages in studies.STAGES.values():
+        for stage in stages:
+            assert f"{stage.name}={stage.default}" in text
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize(
+    "study,expected",
+    [
+        ("redesign", [("bfgs", 2), ("adam", 2)]),
+        ("joint", [("bfgs", 2), ("bfgs", 2)]),
+        ("robust", [("bfgs", 2), ("bfgs", 2)]),
+    ],
+)
+def test_every_stage_of_a_study_runs_iterations(monkeypatch, study, expected):
+    """The real study functions hand ``iterations`` to every optimiser they run (the
+    optimisers and the screen stubbed: the studies themselves take minutes)."""
+    calls = []
+
+    def optimiser(method):
+        def run(problem, iterations, z0=None, progress=False, **_):
+            calls.append((method, iterations))
+            if len(calls) == len(expected):
+                raise _Stop
+            space = problem.space
+            return dataclasses.make_dataclass("R", ["z", "design", "throw"])(
+                space.initial(), space.design, space.throw
+            )
+
+        return run
+
+    fake = dataclasses.make_dataclass("Opt", ["Problem", "bfgs", "adam", "_constraint_names",
+                                              "_lagrangian"])  # fmt: skip
+    monkeypatch.setattr(studies, "opt", fake(
+        opt.Problem, optimiser("bfgs"), optimiser("adam"), lambda problem: (),
+        lambda problem, z, multipliers, mu: (jnp.sum(z**2), None),
+    ))  # fmt: skip
+    monkeypatch.setattr(studies, "screen", lambda p, samples, seed=0: (p.space.initial(), [0.0]))
+    with pytest.raises(_Stop):
+        studies.STUDIES[study](progress=False, iterations=2)
+    assert calls == expected

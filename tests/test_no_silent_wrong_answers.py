@@ -1,0 +1,155 @@
+"""Inputs at and past the edges give a clear error or a flagged result, never a
+plausible wrong one (issue 12): outcomes independent of ``t_max``, strict JSON,
+truncated and out-of-validity flights flagged, every failure reported."""
+
+import json
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from boomerang_jax import simulate as sim
+from boomerang_jax.cli import main
+from boomerang_jax.throw import paper_throw
+from boomerang_jax.trajectory import STATUS, simulate
+
+
+def _strict_json(text):
+    """Parse JSON, refusing the NaN / Infinity literals Python's json would accept."""
+
+    def refuse(name):
+        raise AssertionError(f"non-standard JSON literal {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+# (arguments, exit code, what the JSON says or what stderr's one line contains)
+CASES = [
+    (["--t-max", "inf"], 2, "t_max = inf; a finite number > 0 is required"),
+    (["--t-max", "nan"], 2, "t_max = nan; a finite number > 0 is required"),
+    (["--t-max", "-1"], 2, "t_max = -1.0; a finite number > 0 is required"),
+    (["--t-max", "0.5"], 1, {"outcome": "airborne at t_max", "succeeded": False,
+                             "returned": False, "within_model_validity": True}),
+    (["--spin-rad-s", "1"], 0, {"outcome": "landed", "succeeded": True,
+                                "within_model_validity": False}),
+    (["--t-max", "1000"], 0, {"outcome": "landed", "succeeded": True,
+                              "within_model_validity": True}),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("args,code,expected", CASES)
+def test_simulate_edge_inputs(capsys, args, code, expected):
+    assert main(["simulate", "--model", "averaged", "--json", *args]) == code
+    out, err = capsys.readouterr()
+    if isinstance(expected, str):
+        line = err.strip()
+        assert expected in line and "\n" not in line and "Traceback" not in line
+        return
+    result = _strict_json(out)
+    for key, value in expected.items():
+        assert result[key] == value, key
+    # A warning says what went wrong whenever the flight is not a clean result.
+    clean = result["succeeded"] and result["within_model_validity"]
+    assert bool(result["warnings"]) == (not clean)
+
+
+def test_truncated_flight_is_not_a_landing_in_the_human_output(capsys):
+    assert main(["simulate", "--model", "averaged", "--t-max", "0.5"]) == 1
+    out, err = capsys.readouterr()
+    assert "airborne at t_max" in out and "still airborne" in err
+    assert "none (it did not come back)" in out
+
+
+def test_json_is_strict_where_numbers_are_undefined(capsys):
+    """A flight that never lands has no landing point: null, not NaN."""
+    assert main(["simulate", "--model", "averaged", "--json", "--t-max", "0.5"]) == 1
+    result = _strict_json(capsys.readouterr().out)
+    assert result["landing_point_m"] == [None, None, None]
+
+
+@pytest.mark.parametrize("model", sim.MODELS)
+def test_outcomes_do_not_depend_on_t_max(vassberg, model):
+    """The outcomes come from the solver's own steps, so a t_max of 30 s and of 10^4 s
+    (whose save grid is 300 times coarser) give the same flight to rounding."""
+    throw = paper_throw(vassberg)
+    flights = [
+        simulate(vassberg, throw, sim.SimulationOptions(model=model, t_max=t_max))
+        for t_max in (30.0, 1e4)
+    ]
+    names = ["flight_time", "max_height", "max_height_time", "max_distance",
+             "closest_approach", "catch_height", "catch_error"]  # fmt: skip
+    for name in names:
+        a, b = (float(getattr(f, name)) for f in flights)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(flights[0].landing_point, flights[1].landing_point, rtol=1e-9)
+    # The apex is where the vertical velocity vanishes, between the save points.
+    ok = np.asarray(flights[0].valid)
+    height, times = np.asarray(flights[0].height)[ok], np.asarray(flights[0].times)[ok]
+    assert float(flights[0].max_height) >= height.max()
+    k = int(np.argmax(height))
+    assert times[k - 1] < float(flights[0].max_height_time) < times[k + 1]
+
+
+@pytest.mark.slow
+def test_random_designs_and_throws_give_no_nan_and_flag_every_failure(vassberg):
+    """Property test: seeded random designs (chord, taper, sweep, mass, C_l0) and
+    throws (speed, spin, inclination, elevation, angle of attack), both models, vmapped.
+    No outcome is NaN unless the flight is flagged (not landed or caught), no gradient
+    is NaN, and a flight that did not land or get caught is never called a success."""
+    rng = np.random.default_rng(12)
+    n = 12
+    base = paper_throw(vassberg)
+    elevation = rng.uniform(0.0, 0.5, n)
+    draws = {
+        "speed": rng.uniform(12.0, 35.0, n),
+        "spin": rng.uniform(20.0, 150.0, n),
+        "inclination": elevation + rng.uniform(0.2, 1.0, n),
+        "elevation": elevation,
+        "angle_of_attack": rng.uniform(-0.1, 0.2, n),
+        "chord": rng.uniform(0.7, 1.3, n),
+        "taper": rng.uniform(0.6, 1.0, n),
+        "sweep": rng.uniform(0.5, 1.2, n),
+        "mass": rng.uniform(0.7, 1.4, n),
+        "cl0": rng.uniform(0.5, 1.5, n),
+    }
+    draws = {k: jnp.asarray(v) for k, v in draws.items()}
+    throw_keys = ("speed", "spin", "inclination", "elevation", "angle_of_attack")
+
+    def build(x):
+        p, m = vassberg.planform, vassberg.mass_override
+        design = eqx.tree_at(
+            lambda d: (d.planform.root_chord, d.planform.taper, d.planform.sweep,
+                       d.mass_override.mass, d.airfoil.cl0),
+            vassberg,
+            (p.root_chord * x["chord"], p.taper * x["taper"], p.sweep * x["sweep"],
+             m.mass * x["mass"], vassberg.airfoil.cl0 * x["cl0"]),
+        )  # fmt: skip
+        throw = eqx.tree_at(
+            lambda t: (t.speed, t.spin, t.inclination, t.elevation, t.angle_of_attack),
+            base,
+            tuple(x[k] for k in throw_keys),
+        )
+        return design, throw
+
+    names = ["flight_time", "max_height", "max_distance", "closest_approach", "catch_error"]
+    for model in sim.MODELS:
+        options = sim.SimulationOptions(model=model, t_max=12.0)
+
+        def outcome_sum(x, options=options):
+            flight = simulate(*build(x), options)
+            return sum(getattr(flight, name) for name in names), flight
+
+        batched = jax.vmap(jax.grad(outcome_sum, has_aux=True))
+        gradients, flights = eqx.filter_jit(batched)(draws)
+        status = np.asarray(flights.status).astype(int)
+        success = np.asarray(flights.succeeded)
+        np.testing.assert_array_equal(success, status <= 1)
+        assert set(status) <= set(range(len(STATUS)))
+        for name in names:
+            values = np.asarray(getattr(flights, name))
+            assert np.all(np.isfinite(values[success])), (model, name)
+        for name, gradient in gradients.items():
+            assert np.all(np.isfinite(np.asarray(gradient)[success])), (model, name)
+        assert success.sum() >= n // 2  # the property is tested on real flights
