@@ -208,7 +208,7 @@ def test_averaged_model_agrees_with_time_accurate_on_the_paper_throw(paper_fligh
     assert av.steps * 20 < ta.steps
 
 
-OUTPUTS = ["flight_time", "max_height", "max_distance", "closest_approach"]
+OUTPUTS = ["flight_time", "max_height", "max_height_time", "max_distance", "closest_approach"]
 
 
 def _outcomes(options):
