@@ -454,10 +454,9 @@ def solve(
         (grid_ys, launch_ys, step_ys, end_ys) = sol.ys
         end_time, end_y, event_mask = end_ts[-1], end_ys[-1], sol.event_mask
         result, steps = sol.result, sol.stats["num_steps"]
-    # The last node is the end point (at the event time, differentiable through the root
-    # finder); the other nodes' times are the step-size controller's (not differentiated,
-    # as in diffrax).
-    # The release point is the first node.
+    # The release point is the first node and the end point the last (at the event time,
+    # differentiable through the root finder); the other nodes' times are the step-size
+    # controller's (not differentiated, as in diffrax).
     accepted = jnp.sum(jnp.isfinite(step_ts))
     is_end = jnp.arange(step_ts.shape[0]) == jnp.maximum(accepted - 1, 0)
     step_ts = jnp.where(is_end, end_time, jax.lax.stop_gradient(step_ts))
