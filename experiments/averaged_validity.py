@@ -37,8 +37,7 @@ found, pooled over the four real cases and per design.
 Writes ``averaged_validity.json`` (every number per case and spin, the thresholds and
 their misclassification counts) and ``averaged_validity.png`` (discrepancy against each
 indicator, log axes, tolerance and threshold lines) to
-``experiments/out/averaged_validity/``. About 2.5 minutes on 2 busy CPU cores
-(mostly compilation).
+``experiments/out/averaged_validity/`` (README: its run time and results).
 
 Run from the repository root::
 
