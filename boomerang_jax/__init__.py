@@ -7,10 +7,9 @@ On import, unless ``XLA_FLAGS`` already names it, this package turns off XLA's
 concurrency-optimised CPU scheduler (``--xla_cpu_enable_concurrency_optimized_scheduler
 =false``) with jaxlib 0.10, where it was measured (XLA aborts on a flag it does not
 know, so other versions are left alone until checked). It only takes effect if no JAX
-computation has run yet. On two cores that
-scheduler made the time-accurate model's gradient 1.6x slower (its backward loop is
-thousands of small sequential steps) and nothing measurably faster
-(`experiments/benchmark.py`). Scheduling changes the order of execution, not the
+computation has run yet. On two cores that scheduler made the time-accurate model's
+gradient slower (its backward loop is thousands of small sequential steps) and nothing
+measurably faster (README, Speed). Scheduling changes the order of execution, not the
 arithmetic. Set the flag yourself to keep XLA's default.
 """
 

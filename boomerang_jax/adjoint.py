@@ -3,8 +3,8 @@
 diffrax's `RecursiveCheckpointAdjoint` differentiates its whole integration loop: the
 loop carry, the step-size bookkeeping, the save buffers and, for its Runge-Kutta
 solvers, a nested stage loop, in every step. For a small vector field that costs far
-more than the steps themselves (about 25 us per step against 4 us for a written-out
-time-accurate Dopri5 step, `experiments/benchmark.py`). This adjoint records what the
+more than the steps themselves (`experiments/benchmark.py`'s per-step rows, README
+Speed). This adjoint records what the
 forward solve did (the accepted steps' end states and times, `SaveAt(steps=True)`, and
 the last step's end, which an event replaces by the event point) and, backward, runs
 the VJP of each step map ``y_{i+1} = Phi(y_i, t_i, t_{i+1}, args)`` from the last step

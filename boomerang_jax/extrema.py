@@ -97,9 +97,10 @@ def node_extremum(measure: Measure, times, position, velocity, mask, maximise: b
     """The largest (``maximise``) or smallest ``measure`` over the nodes where ``mask``
     holds and the interpolant between neighbouring such nodes.
 
-    ``times`` (n,), ``position`` and ``velocity`` (n, 3) are the nodes (entries after
-    the flight may be ``inf``: they must be masked out). With no node in ``mask`` the
-    result is node 0's.
+    ``times`` (n,) in s, ``position`` (n, 3) in m and ``velocity`` (n, 3) in m/s are the
+    nodes, earth frame (entries after the flight may be ``inf``: they must be masked
+    out). The value is in the measure's units (m for `height`, m^2 for
+    `squared_distance`), the time in s. With no node in ``mask`` the result is node 0's.
     """
     sign = 1.0 if maximise else -1.0
     n = times.shape[0]

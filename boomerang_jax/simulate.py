@@ -17,15 +17,14 @@ attitude follows the gyroscopic equations of Sec. III with ``H = I33 omega d3``:
 
 Both use an explicit 5th-order Runge-Kutta pair with an embedded error estimate and an
 adaptive (integral) step-size controller: the problems are smooth and non-stiff. The
-default is Dopri5 (``solver``): on the paper's throw it takes 1439 steps where Tsit5
-takes 2093 and Dopri8 3857, landing 2.5, 3.1 and 0.1 mm from an rtol 1e-11 solve
-(experiments/benchmark.py and README). The state is integrated as one flat vector, and
-the time-accurate model's Runge-Kutta stages are written out (`boomerang_jax.solvers`):
-together 3x faster forward and 1.5-2x faster in reverse mode than diffrax's stage loop
-on the state pytree. Ground contact and the optional catch are
-continuous `diffrax.Event`s located by an optimistix Newton root finder, so the event
-time, and everything measured at it, is differentiable (without the root finder the
-event-time gradient would silently be zero).
+default is Dopri5 (``solver``), the pair that took the fewest steps on the paper's throw
+(README, Speed). The state is integrated as one flat vector, and the time-accurate
+model's Runge-Kutta stages are written out (`boomerang_jax.solvers`): diffrax's stage
+loop on the state pytree cost more than the small vector field (README, Speed). Ground
+contact and the optional catch are continuous `diffrax.Event`s located by an
+optimistix Newton root finder, so the event time, and everything measured at it, is
+differentiable (without the root finder the event-time gradient would silently be
+zero).
 
 Reverse-mode gradients: the time-accurate model replays its recorded steps backward
 (`boomerang_jax.adjoint`), the averaged model uses diffrax's checkpointed adjoint
@@ -149,8 +148,8 @@ class SimulationOptions(eqx.Module):
         """``unroll_stages``, or its default for the model: written-out Runge-Kutta stages
         (`boomerang_jax.solvers`) for the time-accurate model, whose small vector field
         and thousands of steps make diffrax's stage loop the larger cost; diffrax's loop
-        for the averaged one, whose larger field written out seven times compiled 4x
-        slower (53 s against 13 s for a gradient) and ran no faster."""
+        for the averaged one, whose larger field written out seven times compiled much
+        slower and ran no faster (README, Speed)."""
         if self.unroll_stages is not None:
             return self.unroll_stages
         return self.model == "time-accurate"
@@ -158,11 +157,10 @@ class SimulationOptions(eqx.Module):
     @property
     def adjoint_method(self) -> str:
         """``adjoint``, or its default for the model, the faster one measured
-        (`experiments/benchmark.py`, three runs, README): "replay" for the time-accurate
-        model (thousands of small steps; the paper throw's landing-point gradient in
-        32-42 ms against diffrax's 102-153 ms), "checkpointed" for the averaged one
-        (19 steps, each a large vector field whose written-out step VJP XLA compiles
-        badly: 6.3-7.6 ms against the replay's 14.9-19.8 ms)."""
+        (`experiments/benchmark.py`, README Speed): "replay" for the time-accurate model
+        (thousands of small steps), "checkpointed" for the averaged one (a few dozen
+        steps, each a large vector field whose written-out step VJP XLA compiles
+        badly)."""
         if self.adjoint is not None:
             return self.adjoint
         return "replay" if self.model == "time-accurate" else "checkpointed"
@@ -336,7 +334,8 @@ def flat_problem(throw, model: str):
     unravel)``, ``unravel`` turning a flat state back into the model's state pytree
     (`RigidBodyState` or `GyroState`). The solvers work on the flat vector: per-leaf
     bookkeeping (stage sums, error norm, step selection, interpolation, checkpoints) made
-    the time-accurate solve 2x slower with the state as a pytree of four arrays."""
+    the time-accurate solve slower with the state as a pytree of four arrays (README,
+    Speed)."""
     field = rigid_body_field if model == "time-accurate" else gyroscope_field
     y0, unravel = ravel_pytree(initial_state(throw, model))
 

@@ -98,14 +98,14 @@ class Trajectory(eqx.Module):
         return STATUS[int(self.status)]
 
 
-def _safe_norm(x):
-    return jnp.sqrt(jnp.sum(x * x, axis=-1) + 1e-30)
-
-
 def _root(squared):
     """A distance from its square, with a finite gradient at 0 (a release from the
     point measured from)."""
     return jnp.sqrt(squared + 1e-30)
+
+
+def _safe_norm(x):
+    return _root(jnp.sum(x * x, axis=-1))
 
 
 def _horizontal_distance(p):
