@@ -30,6 +30,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .aero import element_loads
+from .design import Airfoil
 
 _TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
 
@@ -119,7 +120,7 @@ class DiskGeometry(eqx.Module):
     p_z: Float[Array, " n"]
     scale: Float[Array, " n"]
     twist: Float[Array, " n"]
-    airfoil: object
+    airfoil: Airfoil
 
 
 def disk_geometry(elements, airfoil) -> DiskGeometry:
@@ -147,9 +148,8 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega):
 
     P is sparse and written out here (tests/test_averaging.py checks it against the
     dense contraction). Per-element arrays with the small axes unrolled, not one
-    broadcast product: XLA's CPU fusion then recomputed the basis moments for every
-    output entry, and the averaged vector field cost 22 us per evaluation (1.6 us now,
-    with sin and cos of phi_c in algebraic form too).
+    broadcast product, whose CPU fusion by XLA recomputes the basis moments for every
+    output entry (README, Speed).
     """
     m = _basis_columns(speed_inplane + 0.0 * geometry.p_n, -omega * geometry.p_n)
     foil, tau = geometry.airfoil, geometry.twist

@@ -1,7 +1,9 @@
 """The ``boomerang`` command line.
 
 ``boomerang theory``: a design's mass properties and the paper's Sec. VII-VIII numbers.
-``boomerang simulate``: one flight, time-accurate or spin-averaged.
+``boomerang simulate``: one flight, with any flight model (``--model``).
+``boomerang optimize``: a design study (`boomerang_jax.studies`).
+``boomerang montecarlo``: catch probability over scattered throws.
 Bad input prints one line naming the field and the allowed range, and exits with 2.
 """
 
@@ -123,7 +125,7 @@ def _montecarlo(args) -> int:
 
     from . import montecarlo as mc
     from .design_io import load_design
-    from .simulate import SimulationOptions
+    from .options import SimulationOptions
     from .validation import DesignError
 
     if args.n < 1:
@@ -173,33 +175,34 @@ def _montecarlo(args) -> int:
     return 0
 
 
-def _simulate(args) -> int:
-    from .design_io import load_design
-    from .simulate import SimulationOptions
-    from .trajectory import AVERAGING_MAX_TURN, AVERAGING_MIN_CHI, STATUS, simulate
-    from .units import INCH
-
-    design = load_design(args.design, args.coefficient_set)
-    throw = _throw_from_args(args, design)
-    spin = float(throw.spin)
-    options = SimulationOptions(model=args.model, rtol=args.rtol, atol=args.rtol, t_max=args.t_max)
-    flight = simulate(design, throw, options)
+def _flight_warnings(flight, options) -> list[str]:
+    """Why a flight's numbers need care: outside its model's validity domain, or cut
+    off at ``t_max``."""
+    from .status import Status
 
     warnings = []
     if not bool(flight.within_validity):
         warnings.append(
-            "the flight leaves the spin-averaged model's validity domain (tip-speed ratio "
-            f"below {AVERAGING_MIN_CHI} or spin-axis turn rate above {AVERAGING_MAX_TURN} "
-            "of the spin somewhere along it): fly it with --model time-accurate"
+            f"the flight leaves the {options.model.name} model's validity domain "
+            f"({options.model.validity_domain}) somewhere along it: fly it with a model that "
+            "holds there (--model time-accurate)"
         )
-    if int(flight.status) == STATUS.index("airborne at t_max"):
+    if int(flight.status) == Status.AIRBORNE:
         warnings.append(
-            f"still airborne at t_max = {args.t_max:g} s: the outcomes cover only the "
+            f"still airborne at t_max = {options.t_max:g} s: the outcomes cover only the "
             "flight so far (raise --t-max)"
         )
-    result = {
+    return warnings
+
+
+def _flight_record(design, throw, options, flight, warnings) -> dict:
+    """``boomerang simulate --json``'s object (SI)."""
+    from .throw import tip_speed_ratio
+
+    spin = float(throw.spin)
+    return {
         "design": design.name,
-        "model": args.model,
+        "model": options.model.name,
         "outcome": flight.status_name(),
         "succeeded": bool(flight.succeeded),
         "within_model_validity": bool(flight.within_validity),
@@ -216,9 +219,45 @@ def _simulate(args) -> int:
         "catch_error_m": flight.catch_error,
         "launch_curvature_radius_m": flight.launch_curvature_radius,
         "steps": int(flight.steps),
-        "spin_rad_s": float(spin),
-        "chi_0": float(spin * design.reference_quantities().radius / throw.speed),
+        "spin_rad_s": spin,
+        "chi_0": float(tip_speed_ratio(spin, design.reference_quantities().radius, throw.speed)),
     }
+
+
+def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
+    """The human-readable table of `boomerang simulate`."""
+    from .units import INCH
+
+    far, top = float(flight.max_distance), float(flight.max_height)
+    apex = float(flight.max_height_time)
+    return [
+        ("design, model", f"{design.name}, {result['model']}"),
+        ("outcome", f"{result['outcome']} after {result['steps']} steps"),
+        ("flight time", f"{float(flight.flight_time):.3f} s"),
+        ("end point", "(" + ", ".join(f"{x:.2f}" for x in flight.end_position) + ") m"),
+        ("max distance out", f"{far:.2f} m = {far / INCH:.0f} in"),
+        ("max height", f"{top:.2f} m = {top / INCH:.0f} in at {apex:.2f} s"),
+        (
+            "closest approach on return",
+            f"{float(flight.closest_approach):.2f} m at height {float(flight.catch_height):.2f} m"
+            if result["returned"]
+            else "none (it did not come back)",
+        ),
+        ("launch path radius", f"{float(flight.launch_curvature_radius):.1f} m"),
+    ]
+
+
+def _simulate(args) -> int:
+    from .design_io import load_design
+    from .options import SimulationOptions
+    from .trajectory import simulate
+
+    design = load_design(args.design, args.coefficient_set)
+    throw = _throw_from_args(args, design)
+    options = SimulationOptions(model=args.model, rtol=args.rtol, atol=args.rtol, t_max=args.t_max)
+    flight = simulate(design, throw, options)
+    warnings = _flight_warnings(flight, options)
+    result = _flight_record(design, throw, options, flight, warnings)
     if args.plot:
         from .plotting import plot_flight
 
@@ -227,24 +266,7 @@ def _simulate(args) -> int:
     if args.json:
         print(jsonio.dumps(result, indent=2))
     else:
-        far, top = float(flight.max_distance), float(flight.max_height)
-        apex = float(flight.max_height_time)
-        rows = [
-            ("design, model", f"{design.name}, {args.model}"),
-            ("outcome", f"{result['outcome']} after {result['steps']} steps"),
-            ("flight time", f"{float(flight.flight_time):.3f} s"),
-            ("end point", "(" + ", ".join(f"{x:.2f}" for x in flight.end_position) + ") m"),
-            ("max distance out", f"{far:.2f} m = {far / INCH:.0f} in"),
-            ("max height", f"{top:.2f} m = {top / INCH:.0f} in at {apex:.2f} s"),
-            (
-                "closest approach on return",
-                f"{float(flight.closest_approach):.2f} m at height "
-                f"{float(flight.catch_height):.2f} m"
-                if result["returned"]
-                else "none (it did not come back)",
-            ),
-            ("launch path radius", f"{float(flight.launch_curvature_radius):.1f} m"),
-        ]
+        rows = _flight_rows(design, flight, result)
         width = max(len(k) for k, _ in rows)
         for k, v in rows:
             print(f"{k:<{width}}  {v}")
@@ -258,8 +280,8 @@ def _simulate(args) -> int:
 
 
 def _optimize(args) -> int:
+    from . import studies
     from .design_io import load_design
-    from .designs import studies
     from .validation import DesignError
 
     if args.study not in studies.STUDIES:
@@ -280,6 +302,8 @@ def _optimize(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .models import MODELS
+
     parser = argparse.ArgumentParser(
         prog="boomerang", description="Boomerang flight dynamics (blade elements, in JAX)."
     )
@@ -298,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate", help="one BET-6DOF flight (defaults: the paper's Fig. 42 throw)"
     )
     _add_throw_arguments(sim)
-    sim.add_argument("--model", choices=["time-accurate", "averaged"], default="time-accurate")
+    sim.add_argument("--model", choices=list(MODELS), default="time-accurate")
     sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
     sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
@@ -338,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="number of sampled throws (invalid ones are not flown and count as misses)",
     )  # fmt: skip
     carlo.add_argument("--seed", type=int, default=0, help="jax.random seed")
-    carlo.add_argument("--model", choices=["averaged", "time-accurate"], default="averaged")
+    carlo.add_argument("--model", choices=list(MODELS), default="averaged")
     carlo.add_argument("--catch-radius-m", type=float, default=1.0, help="a catch: error below")
     carlo.add_argument("--chunk", type=int, default=1024, help="throws per compiled batch")
     carlo.add_argument("--out", default="out/montecarlo", help="output folder")

@@ -21,7 +21,7 @@ import numpy as np
 
 from .design import Airfoil, Ballast, Design, Planform, Reference, no_ballast
 from .mass import MassProperties, mirror_mass_properties
-from .units import UNITS_BY_DIMENSION
+from .units import DEGREE, UNITS_BY_DIMENSION
 from .validation import DesignError
 
 BLADE_FIELDS = {
@@ -253,7 +253,7 @@ class _Reader:
             numbers = _numbers(key, raw, shapes)
         factors = dict(UNITS_BY_DIMENSION[dimension])
         if dimension == "per_radian":
-            factors["1/deg"] = 180.0 / np.pi
+            factors["1/deg"] = 1.0 / DEGREE
         if unit not in factors:
             raise DesignError(
                 f"{self.where}: {key} has unknown unit {unit!r}; allowed: {', '.join(factors)}"

@@ -11,8 +11,9 @@ samples and results.
 `run` flies ``n`` throws in chunks of ``chunk`` (one compiled, vmapped solve per
 chunk shape, so memory stays bounded whatever ``n``), ordered by expected flight time
 first (a vmapped adaptive solve runs every member until its slowest lands, so mixing
-short and long flights in a chunk wastes the short ones' work): for the time-accurate
-model the expected time comes from a spin-averaged pilot run, for the averaged model
+short and long flights in a chunk wastes the short ones' work): the expected time
+comes from a cheaper model's flights where the model names one
+(`AbstractFlightModel.pilot`: the spin-averaged model for the time-accurate one), else
 from the release's vertical speed. The chunk's batch axis is sharded over every device
 JAX sees (`jax.sharding`: a one-axis mesh over the batch; the vmapped solve is jitted
 with sharded inputs, so XLA partitions it), so the same call uses all GPUs of a host,
@@ -24,7 +25,7 @@ Invalid throws. Every sampled throw must pass the same rules as a single `Throw`
 straddles a rule's boundary gives some throws the thrower cannot make. Those are
 *excluded*, not resampled (resampling would silently fly a truncated distribution
 instead of the one asked for), and never flown: their outcomes are NaN, their status
-`INVALID_STATUS` ("invalid throw: <first rule broken>" in ``throws.csv``). The summary
+``Status.INVALID_THROW`` ("invalid throw: <first rule broken>" in ``throws.csv``). The summary
 counts them (``invalid_throws``, ``invalid_by_rule``); ``catch_probability`` and its
 Wilson interval count an invalid throw as a miss (the denominator is all ``n`` sampled
 throws: a throw that cannot be made is not a catch), and ``catch_probability_valid``
@@ -34,6 +35,7 @@ The robust objectives take a ``valid`` mask (`valid_throws`, traceable) with the
 rule. A scatter with no valid throw at all is an error.
 """
 
+import abc
 import math
 import sys
 import time
@@ -45,14 +47,36 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float
 
-from .simulate import SimulationOptions
-from .throw import Throw, Wind, throw_violations
-from .trajectory import STATUS, check_inputs, simulate
+from .models import AbstractFlightModel
+from .options import SimulationOptions
+from .status import Status, normal_end
+from .throw import (
+    Throw,
+    horizontal_wind,
+    spin_from_tip_speed_ratio,
+    throw_violations,
+    tip_speed_ratio,
+)
+from .trajectory import check_inputs, simulate
 from .units import DEGREE
 from .validation import DesignError, check_range
 
 
-class Fixed(eqx.Module):
+class AbstractDistribution(eqx.Module):
+    """A distribution of one throw number (SI): ``sample(key, n)`` draws ``(n,)``
+    values, ``spread`` is its standard deviation (what `sensitivities` scales by)."""
+
+    @abc.abstractmethod
+    def sample(self, key, n: int) -> Float[Array, " n"]:
+        """``n`` independent draws (bit-identical for a key)."""
+
+    @property
+    @abc.abstractmethod
+    def spread(self) -> Float[Array, ""]:
+        """Standard deviation."""
+
+
+class Fixed(AbstractDistribution):
     """Always ``value``."""
 
     value: Float[Array, ""] = eqx.field(converter=jnp.asarray)
@@ -65,7 +89,7 @@ class Fixed(eqx.Module):
         return jnp.asarray(0.0)
 
 
-class Normal(eqx.Module):
+class Normal(AbstractDistribution):
     """Normal with ``mean`` and standard deviation ``std``."""
 
     mean: Float[Array, ""] = eqx.field(converter=jnp.asarray)
@@ -82,7 +106,7 @@ class Normal(eqx.Module):
         return self.std
 
 
-class Uniform(eqx.Module):
+class Uniform(AbstractDistribution):
     """Uniform on ``[low, high]``."""
 
     low: Float[Array, ""] = eqx.field(converter=jnp.asarray)
@@ -100,7 +124,7 @@ class Uniform(eqx.Module):
         return (self.high - self.low) / math.sqrt(12.0)
 
 
-class TruncatedNormal(eqx.Module):
+class TruncatedNormal(AbstractDistribution):
     """Normal(``mean``, ``std``) restricted to ``[low, high]``."""
 
     mean: Float[Array, ""] = eqx.field(converter=jnp.asarray)
@@ -134,16 +158,16 @@ class ThrowScatter(eqx.Module):
     throw's number; ``chi`` and ``spin`` are alternatives (``chi`` links spin to speed).
     The wind is ``wind_speed`` toward azimuth ``wind_toward``, uniform in height."""
 
-    speed: object = None
-    chi: object = None
-    spin: object = None
-    inclination: object = None
-    elevation: object = None
-    aim: object = None
-    angle_of_attack: object = None
-    release_height: object = None
-    wind_speed: object = None
-    wind_toward: object = None
+    speed: AbstractDistribution | None = None
+    chi: AbstractDistribution | None = None
+    spin: AbstractDistribution | None = None
+    inclination: AbstractDistribution | None = None
+    elevation: AbstractDistribution | None = None
+    aim: AbstractDistribution | None = None
+    angle_of_attack: AbstractDistribution | None = None
+    release_height: AbstractDistribution | None = None
+    wind_speed: AbstractDistribution | None = None
+    wind_toward: AbstractDistribution | None = None
 
     def __check_init__(self):
         if self.chi is not None and self.spin is not None:
@@ -171,7 +195,7 @@ def realistic_scatter(throw: Throw, design) -> ThrowScatter:
     repeatability, and the same for the other angles; speed and spin vary by a few
     percent between good throws."""
     radius = float(design.reference_quantities().radius)
-    chi = float(throw.spin) * radius / float(throw.speed)
+    chi = float(tip_speed_ratio(throw.spin, radius, throw.speed))
     return ThrowScatter(
         speed=Normal(throw.speed, 0.05 * throw.speed),
         chi=Normal(chi, 0.05),
@@ -201,15 +225,13 @@ def throw_at(base: Throw, design, numbers: dict) -> Throw:
         throw = base
     if "chi" in numbers:
         radius = design.reference_quantities().radius
-        throw = eqx.tree_at(lambda t: t.spin, throw, numbers["chi"] * throw.speed / radius)
+        spin = spin_from_tip_speed_ratio(numbers["chi"], radius, throw.speed)
+        throw = eqx.tree_at(lambda t: t.spin, throw, spin)
     if "wind_speed" in numbers or "wind_toward" in numbers:
         v = base.wind.at(base.release_height)
         speed = numbers.get("wind_speed", jnp.hypot(v[0], v[1]))
         toward = numbers.get("wind_toward", jnp.arctan2(v[1], v[0]))
-        wind = Wind(
-            velocity=jnp.stack([speed * jnp.cos(toward), speed * jnp.sin(toward), 0.0 * speed])
-        )
-        throw = eqx.tree_at(lambda t: t.wind, throw, wind)
+        throw = eqx.tree_at(lambda t: t.wind, throw, horizontal_wind(speed, toward))
     return throw
 
 
@@ -239,11 +261,6 @@ def first_violations(design, base: Throw, numbers: dict) -> np.ndarray:
 
 OUTCOMES = ("catch_error", "flight_time", "max_distance", "max_height", "status")
 
-#: ``outcomes["status"]`` of a throw that was not flown because it is invalid: past the
-#: end of `STATUS`, so it is never read as a normal end (``status <= 2``) and never
-#: indexes `STATUS`.
-INVALID_STATUS = len(STATUS)
-
 
 def _outcomes(design, base, numbers, options):
     flight = simulate(design, throw_at(base, design, numbers), options)
@@ -262,13 +279,13 @@ def _fly(design, base, numbers, options):
 class MonteCarloResult(eqx.Module):
     """Per-throw samples and outcomes (NumPy, in sample order) and run facts.
     ``violation`` is, per throw, the first validity rule it breaks (``""``: valid); an
-    invalid throw was not flown (NaN outcomes, status `INVALID_STATUS`)."""
+    invalid throw was not flown (NaN outcomes, status ``Status.INVALID_THROW``)."""
 
-    samples: dict
-    outcomes: dict
+    samples: dict[str, np.ndarray]
+    outcomes: dict[str, np.ndarray]
     seconds: float
     devices: int
-    model: str
+    model: AbstractFlightModel
     chunk: int
     violation: np.ndarray
 
@@ -349,7 +366,7 @@ def run(
     flat = jax.tree_util.tree_map(lambda *x: np.concatenate(x)[:m], *chunks)
     outcomes = {}
     for k, v in flat.items():
-        fill = np.nan if np.issubdtype(v.dtype, np.inexact) else INVALID_STATUS
+        fill = np.nan if np.issubdtype(v.dtype, np.inexact) else Status.INVALID_THROW
         outcomes[k] = np.full((n,) + v.shape[1:], fill, dtype=v.dtype)
         outcomes[k][permutation] = v
     return MonteCarloResult(
@@ -365,13 +382,14 @@ def run(
 
 def _expected_flight_time(design, base, samples, options, size, progress):
     """A cheap predictor of each throw's flight time, to group similar flights."""
-    if options.model == "averaged":
+    pilot = options.model.pilot
+    if pilot is None:
         speed = samples.get("speed", np.full(1, float(base.speed)))
         elevation = samples.get("elevation", np.full(1, float(base.elevation)))
         n = len(next(iter(samples.values())))
         return np.broadcast_to(speed * np.sin(elevation), (n,))
-    # The time-accurate model: a spin-averaged pilot of the same throws (about 10x cheaper).
-    pilot = SimulationOptions(model="averaged", t_max=options.t_max, catch=options.catch)
+    # A cheaper model's flights of the same throws.
+    pilot = SimulationOptions(model=pilot, t_max=options.t_max, catch=options.catch)
     n = len(next(iter(samples.values())))
     out = []
     for c in range(-(-n // size)):
@@ -404,7 +422,7 @@ def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | N
     valid = result.valid
     n_valid = int(valid.sum())
     status = out["status"].astype(int)
-    ok = valid & (status <= 2)  # flown and landed, caught, or airborne at t_max
+    ok = valid & normal_end(status)
     caught = ok & (out["catch_error"] <= catch_radius)
     successes = int(caught.sum())
 
@@ -420,7 +438,7 @@ def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | N
     return {
         "n": int(n),
         "seed": seed,
-        "model": result.model,
+        "model": result.model.name,
         "catch_radius_m": float(catch_radius),
         "catch_probability": successes / n,
         "catch_probability_ci": list(wilson_interval(successes, n)),
@@ -432,7 +450,7 @@ def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | N
         "mean_catch_error_m": float(np.mean(out["catch_error"][ok])) if ok.any() else None,
         "failed_solves": int((valid & ~ok).sum()),
         "failures_by_status": {
-            STATUS[s]: int((status[valid] == s).sum()) for s in np.unique(status[valid & ~ok])
+            Status(s).label: int((status[valid] == s).sum()) for s in np.unique(status[valid & ~ok])
         },
         "throws_per_second": n_valid / result.seconds,
         "seconds": result.seconds,
@@ -526,7 +544,7 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     columns.update({f"end_{a}": o["end_position"][:, i] for i, a in enumerate("xyz")})
     columns["status"] = np.array(
         [
-            STATUS[int(s)] if rule == "" else f"invalid throw: {rule}"
+            Status(int(s)).label if rule == "" else f"invalid throw: {rule}"
             for s, rule in zip(o["status"], result.violation, strict=True)
         ]
     )
@@ -539,7 +557,7 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     write_json(summary, out / "summary.json")
 
     radius = summary["catch_radius_m"]
-    ok = result.valid & (o["status"] <= 2)
+    ok = result.valid & normal_end(o["status"])
     caught = ok & (o["catch_error"] <= radius)
     fig, ax = subplots(figsize=(6.4, 5.6))
     end = o["end_position"]

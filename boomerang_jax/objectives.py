@@ -19,6 +19,7 @@ import jax.numpy as jnp
 from . import theory
 from .averaging import averaged_coefficients
 from .geometry import blade_lines
+from .throw import tip_speed_ratio
 from .units import DEGREE, SEA_LEVEL_AIR_DENSITY
 
 
@@ -94,7 +95,7 @@ def theory_radius(design, throw, air_density=SEA_LEVEL_AIR_DENSITY):
 
 def spin_ratio(design, throw):
     """The throw's ``chi_0 = omega_0 R / V_0`` (Eqn 18) with the design's ``R``."""
-    return throw.spin * design.reference_quantities().radius / throw.speed
+    return tip_speed_ratio(throw.spin, design.reference_quantities().radius, throw.speed)
 
 
 def theory_radius_chi(design, throw, air_density=SEA_LEVEL_AIR_DENSITY):

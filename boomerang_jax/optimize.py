@@ -4,26 +4,30 @@ A `Problem` is a `boomerang_jax.parameters.DesignSpace` plus an ``evaluate(desig
 throw) -> (objective, constraints)`` function: a JAX scalar to minimise and a dict of
 constraint values ``g`` that must be ``<= 0`` (already divided by a scale, so 1 means
 "one unit of violation that matters"). Constraints enter through an augmented Lagrangian
-(Powell-Hestenes-Rockafellar, for inequalities): each round minimises
+(Powell-Hestenes-Rockafellar, for inequalities; `lagrangian`): each round minimises
 
     L(z) = f(z) + (mu / 2) sum_i max(0, g_i(z) + lambda_i / mu)^2 - lambda_i^2 / (2 mu)
 
 and then updates ``lambda_i <- max(0, lambda_i + mu g_i)``; with one round and
-``lambda = 0`` this is a plain quadratic penalty. Two optimisers:
+``lambda = 0`` this is a plain quadratic penalty (`penalised_loss`). Two optimisers:
 
 - `adam`: optax Adam with a warm-up + cosine learning-rate schedule;
 - `bfgs`: optimistix BFGS (backtracking line search), stepped one iteration at a time.
 
-Both are deterministic, record a `History` (objective, penalised loss, largest
-constraint violation and the free numbers at every iteration) and can show a progress
-bar on stderr. Gradients are reverse mode through the whole simulation (the model's
-default adjoint, `SimulationOptions.adjoint_method`); optimistix asks for a
-linearisation, so `bfgs` hands it the reverse-mode gradient through a custom JVP rule.
+Both run the same loop (`_minimise`: the rounds, the multiplier updates, the stopping
+rule, the progress bar on stderr), which records an `Iterate` (objective, penalised
+loss, constraint values and the free numbers) at every iteration and gathers them into
+a `History`; only their step differs. Both are deterministic. Gradients are reverse
+mode through the whole simulation (the model's default adjoint,
+`SimulationOptions.adjoint_method`); optimistix asks for a linearisation, so `bfgs`
+hands it the reverse-mode gradient through a custom JVP rule.
 """
 
+import abc
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import equinox as eqx
 import jax
@@ -32,7 +36,12 @@ import numpy as np
 import optax
 import optimistix as optx
 
+from .design import Design
 from .parameters import DesignSpace
+from .throw import Throw
+
+#: ``evaluate(design, throw) -> (objective, {name: g})`` of a `Problem`.
+Evaluate = Callable[[Design, Throw], tuple[jax.Array, Mapping[str, jax.Array]]]
 
 
 class Problem(eqx.Module):
@@ -40,7 +49,7 @@ class Problem(eqx.Module):
     g})`` with every ``g <= 0`` at a feasible point."""
 
     space: DesignSpace
-    evaluate: Callable = eqx.field(static=True)
+    evaluate: Evaluate = eqx.field(static=True)
 
     def objective_and_constraints(self, z):
         design, throw = self.space.build(z)
@@ -48,16 +57,79 @@ class Problem(eqx.Module):
         return objective, dict(constraints)
 
 
+def constraint_names(problem: Problem) -> list[str]:
+    """The names of ``problem``'s constraints, sorted: the order of the constraint
+    values ``g`` (and of the multipliers) in `lagrangian` and `Iterate`. Traces
+    ``evaluate`` once for shapes; runs nothing."""
+    _, constraints = jax.eval_shape(problem.objective_and_constraints, problem.space.initial())
+    return sorted(constraints)
+
+
+def lagrangian(problem: Problem, z, multipliers, mu):
+    """The augmented Lagrangian ``L(z)`` of the module docstring at ``z``, with one
+    multiplier per constraint (in `constraint_names` order) and the penalty weight
+    ``mu``. Returns ``(L, (objective, g))``, ``g`` the constraint values stacked in
+    `constraint_names` order; differentiable in ``z``."""
+    objective, constraints = problem.objective_and_constraints(z)
+    names = sorted(constraints)
+    g = jnp.stack([constraints[n] for n in names]) if names else jnp.zeros(0)
+    shifted = jnp.maximum(0.0, g + multipliers / mu)
+    loss = objective + 0.5 * mu * jnp.sum(shifted**2) - jnp.sum(multipliers**2) / (2.0 * mu)
+    return loss, (objective, g)
+
+
+def penalised_loss(problem: Problem, mu: float = 10.0) -> Callable[[jax.Array], jax.Array]:
+    """``z -> L(z)``: `lagrangian` with every multiplier 0, the quadratic penalty
+    ``f + (mu / 2) sum max(0, g)^2`` that the first round of `adam` and `bfgs` minimises.
+    Not jitted; vmap or jit it (e.g. to score a batch of starts)."""
+    multipliers = jnp.zeros(len(constraint_names(problem)))
+    return lambda z: lagrangian(problem, z, multipliers, mu)[0]
+
+
+class Iterate(NamedTuple):
+    """What an optimiser recorded at one iteration (NumPy / Python numbers)."""
+
+    iteration: int  # the optimiser iteration, from 0
+    objective: float  # f(z)
+    loss: float  # the augmented Lagrangian L(z) minimised in that round
+    constraints: np.ndarray  # g(z), in `constraint_names` order
+    z: np.ndarray  # the unconstrained free numbers, `DesignSpace.build`'s input
+
+    @property
+    def violation(self) -> float:
+        """The largest ``max(0, g)`` (0 with no constraints)."""
+        return float(np.max(np.maximum(self.constraints, 0.0), initial=0.0))
+
+
 class History(eqx.Module):
-    """Per-iteration record of a run (NumPy arrays; row ``k`` is iteration ``k``)."""
+    """Per-iteration record of a run (NumPy arrays; row ``k`` is the ``k``-th recorded
+    `Iterate`)."""
 
     objective: np.ndarray
     loss: np.ndarray
     violation: np.ndarray  # largest max(0, g)
-    constraints: dict  # name -> (iterations,)
+    constraints: dict[str, np.ndarray]  # name -> (iterations,)
     values: np.ndarray  # (iterations, n) free numbers in their units
-    names: tuple = eqx.field(static=True)
+    names: tuple[str, ...] = eqx.field(static=True)
     seconds: float = eqx.field(static=True)
+
+    @classmethod
+    def from_iterates(
+        cls, iterates: Sequence[Iterate], space: DesignSpace, names: Sequence[str], seconds: float
+    ) -> "History":
+        """The `History` of ``iterates`` (constraint ``names`` in `constraint_names`
+        order), with the free numbers in ``space``'s units."""
+        return cls(
+            objective=np.array([r.objective for r in iterates]),
+            loss=np.array([r.loss for r in iterates]),
+            violation=np.array([r.violation for r in iterates]),
+            constraints={
+                n: np.array([r.constraints[i] for r in iterates]) for i, n in enumerate(names)
+            },
+            values=np.array([list(space.describe(r.z).values()) for r in iterates]),
+            names=space.names,
+            seconds=seconds,
+        )
 
     def as_dict(self) -> dict:
         return {
@@ -75,25 +147,16 @@ class Result(eqx.Module):
     the `History`."""
 
     z: jax.Array
-    design: object
-    throw: object
+    design: Design
+    throw: Throw
     objective: float = eqx.field(static=True)
-    constraints: dict = eqx.field(static=True)
+    constraints: dict[str, float] = eqx.field(static=True)
     history: History
     method: str = eqx.field(static=True)
 
     @property
     def feasible(self) -> bool:
         return all(v <= 1e-3 for v in self.constraints.values())
-
-
-def _lagrangian(problem: Problem, z, multipliers, mu):
-    objective, constraints = problem.objective_and_constraints(z)
-    names = sorted(constraints)
-    g = jnp.stack([constraints[n] for n in names]) if names else jnp.zeros(0)
-    shifted = jnp.maximum(0.0, g + multipliers / mu)
-    loss = objective + 0.5 * mu * jnp.sum(shifted**2) - jnp.sum(multipliers**2) / (2.0 * mu)
-    return loss, (objective, g)
 
 
 class _Progress:
@@ -121,24 +184,76 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _constraint_names(problem: Problem):
-    _, constraints = jax.eval_shape(problem.objective_and_constraints, problem.space.initial())
-    return sorted(constraints)
+def _check(value, what: str, k: int):
+    if not np.isfinite(value):
+        raise FloatingPointError(f"{what} is not finite at iteration {k}: the solve failed there")
 
 
-def _finish(problem, z, records, names, start, method) -> Result:
+# -- the loop both optimisers share -----------------------------------------------------------
+class _Method(abc.ABC):
+    """What differs between the optimisers, around `_minimise`'s loop: the state a
+    round starts from, one step, the constraint values that update the multipliers
+    at the end of a round, and which iterate is the answer."""
+
+    name: str
+    finite: str  # the field of each `Iterate` that must be finite: "objective" or "loss"
+
+    @abc.abstractmethod
+    def start(self, z, multipliers) -> Any:
+        """The state the first round starts from."""
+
+    @abc.abstractmethod
+    def step(self, k: int, z, state, multipliers) -> tuple[jax.Array, Any, Iterate | None, bool]:
+        """Iteration ``k`` from ``z``: the next ``z``, the state, the `Iterate` to
+        record (``None``: nothing to record) and whether the method converged."""
+
+    def round_constraints(self, z, iterate: Iterate | None, multipliers):
+        """The constraint values the multipliers are updated with when a round ends."""
+        return jnp.asarray(iterate.constraints)
+
+    def new_round(self, z, state, multipliers) -> Any:
+        """The state the next round starts from, after the multipliers changed."""
+        return state
+
+    def answer(self, z, iterates: list[Iterate]) -> jax.Array:
+        """The result's ``z``: the last one."""
+        return z
+
+
+def _minimise(
+    problem: Problem, method: _Method, iterations: int, rounds: int, mu: float, z0, progress: bool
+) -> Result:
+    """``iterations`` steps of ``method`` in ``rounds`` augmented-Lagrangian rounds of
+    equal length; a round ends early when the method converges, and the run stops when
+    it converges at a feasible point (every ``g <= 1e-6``)."""
+    z = problem.space.initial() if z0 is None else jnp.asarray(z0)
+    names = constraint_names(problem)
+    multipliers = jnp.zeros(len(names))
+    state = method.start(z, multipliers)
+    iterates, bar, start = [], _Progress(iterations, method.name, progress), time.perf_counter()
+    per_round, in_round = max(1, iterations // rounds), 0
+    for k in range(iterations):
+        z, state, iterate, converged = method.step(k, z, state, multipliers)
+        if iterate is not None:
+            _check(getattr(iterate, method.finite), f"the {method.finite}", k)
+            iterates.append(iterate)
+            bar.update(k, iterate.objective, iterate.violation)
+        in_round += 1
+        if (converged or in_round >= per_round) and k + 1 < iterations:
+            g = method.round_constraints(z, iterate, multipliers)
+            if converged and not np.any(np.asarray(g) > 1e-6):
+                break
+            multipliers = jnp.maximum(0.0, multipliers + mu * g)
+            state, in_round = method.new_round(z, state, multipliers), 0
+    bar.close()
+    return _finish(problem, method.answer(z, iterates), iterates, names, start, method.name)
+
+
+def _finish(problem, z, iterates, names, start, method) -> Result:
     objective, constraints = eqx.filter_jit(problem.objective_and_constraints)(z)
     space = problem.space
     design, throw = space.build(z)
-    history = History(
-        objective=np.array([r[0] for r in records]),
-        loss=np.array([r[1] for r in records]),
-        violation=np.array([np.max(np.maximum(r[2], 0.0), initial=0.0) for r in records]),
-        constraints={n: np.array([r[2][i] for r in records]) for i, n in enumerate(names)},
-        values=np.array([list(space.describe(r[3]).values()) for r in records]),
-        names=space.names,
-        seconds=time.perf_counter() - start,
-    )
+    history = History.from_iterates(iterates, space, names, time.perf_counter() - start)
     return Result(
         z=z,
         design=design,
@@ -150,9 +265,39 @@ def _finish(problem, z, records, names, start, method) -> Result:
     )
 
 
-def _check(value, what: str, k: int):
-    if not np.isfinite(value):
-        raise FloatingPointError(f"{what} is not finite at iteration {k}: the solve failed there")
+# -- adam ----------------------------------------------------------------------------------------
+class _Adam(_Method):
+    """One optax step per iteration, recorded at the point it starts from; the answer is
+    the best iterate, since Adam's iterates are not monotone."""
+
+    name, finite = "adam", "objective"
+
+    def __init__(self, problem: Problem, mu: float, optimiser: optax.GradientTransformation):
+        self.optimiser = optimiser
+
+        @eqx.filter_jit
+        def step(z, state, multipliers):
+            (loss, (objective, g)), grad = jax.value_and_grad(
+                lambda z: lagrangian(problem, z, multipliers, mu), has_aux=True
+            )(z)
+            grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
+            updates, state = optimiser.update(grad, state, z)
+            return optax.apply_updates(z, updates), state, loss, objective, g
+
+        self._step = step
+
+    def start(self, z, multipliers):
+        return self.optimiser.init(z)
+
+    def step(self, k, z, state, multipliers):
+        z_new, state, loss, objective, g = self._step(z, state, multipliers)
+        iterate = Iterate(k, float(objective), float(loss), np.asarray(g), np.asarray(z))
+        return z_new, state, iterate, False
+
+    def answer(self, z, iterates):
+        # The least constraint violation beyond 1e-3, then the smallest objective.
+        best = min(iterates, key=lambda r: (max(r.violation - 1e-3, 0.0), r.objective))
+        return jnp.asarray(best.z)
 
 
 def adam(
@@ -172,42 +317,14 @@ def adam(
     a run converges, and a long memory of the early large gradients stalls the steps (on
     Eqn 63's radius problem, 300 steps end 2.7% short of the optimum with 0.999, 1.4% with
     0.99 and 6e-5 with 0.9: tests/test_optimize.py)."""
-    z = problem.space.initial() if z0 is None else jnp.asarray(z0)
-    names = _constraint_names(problem)
-    multipliers = jnp.zeros(len(names))
     schedule = optax.warmup_cosine_decay_schedule(
         0.0, learning_rate, max(1, iterations // 20), iterations, learning_rate / 20
     )
-    optimiser = optax.adam(schedule, b2=b2)
-    state = optimiser.init(z)
-
-    @eqx.filter_jit
-    def step(z, state, multipliers):
-        (loss, (objective, g)), grad = jax.value_and_grad(
-            lambda z: _lagrangian(problem, z, multipliers, mu), has_aux=True
-        )(z)
-        grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
-        updates, state = optimiser.update(grad, state, z)
-        return optax.apply_updates(z, updates), state, loss, objective, g
-
-    records, bar, start = [], _Progress(iterations, "adam", progress), time.perf_counter()
-    per_round = max(1, iterations // rounds)
-    for k in range(iterations):
-        z_new, state, loss, objective, g = step(z, state, multipliers)
-        objective, loss, g = float(objective), float(loss), np.asarray(g)
-        _check(objective, "the objective", k)
-        records.append((objective, loss, g, np.asarray(z)))
-        bar.update(k, objective, float(np.max(np.maximum(g, 0.0), initial=0.0)))
-        if (k + 1) % per_round == 0 and k + 1 < iterations:
-            multipliers = jnp.maximum(0.0, multipliers + mu * jnp.asarray(g))
-        z = z_new
-    bar.close()
-    # Adam's iterates are not monotone: return the best one seen (least constraint
-    # violation beyond 1e-3, then the smallest objective).
-    best = min(records, key=lambda r: (max(float(np.max(r[2], initial=0.0)) - 1e-3, 0.0), r[0]))
-    return _finish(problem, jnp.asarray(best[3]), records, names, start, "adam")
+    method = _Adam(problem, mu, optax.adam(schedule, b2=b2))
+    return _minimise(problem, method, iterations, rounds, mu, z0, progress)
 
 
+# -- bfgs ----------------------------------------------------------------------------------------
 def _reverse_gradient_as_jvp(fn):
     """``fn(z) -> (value, aux)`` with a JVP rule built on its reverse-mode gradient, so
     optimistix (which linearises) can differentiate a diffrax solve whose adjoint is
@@ -228,6 +345,50 @@ def _reverse_gradient_as_jvp(fn):
     return wrapped
 
 
+class _Bfgs(_Method):
+    """One optimistix BFGS step per iteration, recorded at the point it accepted (the
+    first step only evaluates the start, so records nothing); a new round restarts BFGS
+    from where it is."""
+
+    name, finite = "bfgs", "loss"
+
+    def __init__(self, problem: Problem, mu: float, solver: optx.BFGS):
+        tags = frozenset()
+
+        def fn(z, multipliers):
+            return _reverse_gradient_as_jvp(lambda z: lagrangian(problem, z, multipliers, mu))(z)
+
+        @eqx.filter_jit
+        def init(z, multipliers):
+            f_struct, aux_struct = jax.eval_shape(lambda: fn(z, multipliers))
+            return solver.init(fn, z, multipliers, {}, f_struct, aux_struct, tags)
+
+        @eqx.filter_jit
+        def step(z, state, multipliers):
+            z, state, aux = solver.step(fn, z, multipliers, {}, state, tags)
+            done, result = solver.terminate(fn, z, multipliers, {}, state, tags)
+            return z, state, aux, state.f_info.f, done
+
+        self._init, self._step = init, step
+        self._constraints_at = eqx.filter_jit(lambda z, m: lagrangian(problem, z, m, mu)[1][1])
+
+    def start(self, z, multipliers):
+        return self._init(z, multipliers)
+
+    def step(self, k, z, state, multipliers):
+        z, state, aux, loss, done = self._step(z, state, multipliers)
+        iterate = None
+        if k > 0:  # the first step only evaluates the start point
+            iterate = Iterate(k, float(aux[0]), float(loss), np.asarray(aux[1]), np.asarray(z))
+        return z, state, iterate, bool(done)
+
+    def round_constraints(self, z, iterate, multipliers):
+        return self._constraints_at(z, multipliers)
+
+    def new_round(self, z, state, multipliers):
+        return self._init(z, multipliers)
+
+
 def bfgs(
     problem: Problem,
     iterations: int = 100,
@@ -241,44 +402,5 @@ def bfgs(
     """Minimise with optimistix BFGS, ``rounds`` augmented-Lagrangian rounds sharing the
     ``iterations`` (one iteration = one objective and gradient evaluation; a round ends
     early when BFGS converges)."""
-    z = problem.space.initial() if z0 is None else jnp.asarray(z0)
-    names = _constraint_names(problem)
-    multipliers = jnp.zeros(len(names))
-    solver = optx.BFGS(rtol=rtol, atol=atol)
-    tags = frozenset()
-
-    def fn(z, multipliers):
-        return _reverse_gradient_as_jvp(lambda z: _lagrangian(problem, z, multipliers, mu))(z)
-
-    @eqx.filter_jit
-    def init(z, multipliers):
-        f_struct, aux_struct = jax.eval_shape(lambda: fn(z, multipliers))
-        return solver.init(fn, z, multipliers, {}, f_struct, aux_struct, tags)
-
-    @eqx.filter_jit
-    def step(z, state, multipliers):
-        z, state, aux = solver.step(fn, z, multipliers, {}, state, tags)
-        done, result = solver.terminate(fn, z, multipliers, {}, state, tags)
-        return z, state, aux, state.f_info.f, done
-
-    constraints_at = eqx.filter_jit(lambda z, m: _lagrangian(problem, z, m, mu)[1][1])
-    records, bar, start = [], _Progress(iterations, "bfgs", progress), time.perf_counter()
-    per_round = max(1, iterations // rounds)
-    state = init(z, multipliers)
-    in_round = 0
-    for k in range(iterations):
-        z, state, aux, loss, done = step(z, state, multipliers)
-        objective, g = float(aux[0]), np.asarray(aux[1])
-        if k > 0:  # the first step only evaluates the start point
-            _check(float(loss), "the loss", k)
-            records.append((objective, float(loss), g, np.asarray(z)))
-            bar.update(k, objective, float(np.max(np.maximum(g, 0.0), initial=0.0)))
-        in_round += 1
-        if (bool(done) or in_round >= per_round) and k + 1 < iterations:
-            g_now = constraints_at(z, multipliers)
-            if bool(done) and not np.any(np.asarray(g_now) > 1e-6):
-                break
-            multipliers = jnp.maximum(0.0, multipliers + mu * g_now)
-            state, in_round = init(z, multipliers), 0
-    bar.close()
-    return _finish(problem, z, records, names, start, "bfgs")
+    method = _Bfgs(problem, mu, optx.BFGS(rtol=rtol, atol=atol))
+    return _minimise(problem, method, iterations, rounds, mu, z0, progress)

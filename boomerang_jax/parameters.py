@@ -37,8 +37,8 @@ from jaxtyping import Array, Float
 
 from .design import Design
 from .section import SectionModel
-from .throw import Throw
-from .units import UNITS_BY_DIMENSION
+from .throw import Throw, spin_from_tip_speed_ratio, tip_speed_ratio
+from .units import RATE_UNITS, SPEED_UNITS, UNITS_BY_DIMENSION
 from .validation import DesignError
 
 BLADE_NUMBERS = ("span", "root_chord", "taper", "sweep", "arm_angle", "offset", "twist")
@@ -72,10 +72,7 @@ VARIABLES = {
     "angle_of_attack": "angle",
     "release_height": "length",
 }  # fmt: skip
-_EXTRA_UNITS = {
-    "speed": {"m/s": 1.0, "mph": 0.44704, "km/h": 1 / 3.6},
-    "rate": {"rad/s": 1.0, "rev/s": 2 * np.pi},
-}
+_EXTRA_UNITS = {"speed": SPEED_UNITS, "rate": RATE_UNITS}
 _NAME = re.compile(r"^([a-z_0-9]+)(?:\[(\d+)\])?$")
 
 
@@ -186,7 +183,8 @@ def _get(design: Design, throw: Throw, section: SectionModel | None, v: Variable
             raise DesignError(f"design variable {name!r}: the ballast points differ ({values})")
         return values[0]
     if name == "chi":
-        return np.asarray(throw.spin * design.reference_quantities().radius / throw.speed)
+        radius = design.reference_quantities().radius
+        return np.asarray(tip_speed_ratio(throw.spin, radius, throw.speed))
     return np.asarray(getattr(throw, name))
 
 
@@ -303,7 +301,8 @@ class DesignSpace(eqx.Module):
             design = eqx.tree_at(lambda d: d.airfoil, design, section.airfoil(design.airfoil))
         if chi is not None:
             radius = design.reference_quantities().radius
-            throw = eqx.tree_at(lambda t: t.spin, throw, chi * throw.speed / radius)
+            spin = spin_from_tip_speed_ratio(chi, radius, throw.speed)
+            throw = eqx.tree_at(lambda t: t.spin, throw, spin)
         return design, throw
 
     def describe(self, z=None) -> dict[str, float]:

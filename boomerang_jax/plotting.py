@@ -1,9 +1,14 @@
-"""Figure and output helpers for the experiment scripts (``experiments/*.py``).
+"""Figure and output helpers: the experiment scripts' (``experiments/*.py``), the
+flight figures (the paper's Fig. 42 four-view, time series, ``boomerang simulate
+--plot``) and the figures that `boomerang_jax.montecarlo.write_outputs` and the design
+studies write.
 
-The only module that imports matplotlib (with the non-interactive "Agg" backend); the
-core library never imports it. Each script writes its PNGs and one JSON file into
-``experiments/out/<script name>/`` (relative to the working directory) or the folder
-given by its ``--out`` option.
+The only module that imports matplotlib (with the non-interactive "Agg" backend).
+Importing `boomerang_jax` and simulating a flight never load it: the library modules
+that draw (`boomerang_jax.montecarlo.write_outputs`, the CLI's ``simulate --plot``, the
+design studies) import it inside the function that needs it. Each experiment script
+writes its PNGs and one JSON file into ``experiments/out/<script name>/`` (relative to
+the working directory) or the folder given by its ``--out`` option.
 """
 
 import argparse
@@ -17,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .jsonio import write_json  # noqa: E402, F401  (re-exported for the studies)
+from .units import DEGREE, INCH, MPH, SEA_LEVEL_AIR_DENSITY  # noqa: E402
 
 
 def experiment_output_dir(name: str, description: str | None = None) -> Path:
@@ -65,12 +71,13 @@ def paper_vs_ours(paper, ours, tolerance, unit: str = "", reason: str | None = N
 
 # --- flight figures: the paper's Fig. 42 four-view and time series ------------------------
 FLIGHT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+_AXIS_NAMES = "XYZ"
 
 
 def _flight_dict(trajectories) -> dict:
     """``{label: Trajectory}`` from a dict or a single unbatched `Trajectory`."""
     if not isinstance(trajectories, dict):
-        trajectories = {trajectories.model: trajectories}
+        trajectories = {trajectories.model.name: trajectories}
     for label, trajectory in trajectories.items():
         if np.ndim(trajectory.position) != 2:
             raise ValueError(
@@ -112,7 +119,7 @@ def _unwrap_spin(psi):
     return psi[0] + np.concatenate([[0.0], np.cumsum(step)])
 
 
-def flight_series(trajectory, length_unit: float = 0.0254) -> dict:
+def flight_series(trajectory, length_unit: float = INCH) -> dict:
     """Numpy series of one flight for plotting, on its valid save-grid points.
 
     Lengths are divided by ``length_unit`` (default: inches); angles in degrees (``phi``
@@ -130,7 +137,7 @@ def flight_series(trajectory, length_unit: float = 0.0254) -> dict:
         path = np.vstack([position, end])
     psi = _unwrap_spin(euler[:, 2])
     psi_rate = np.gradient(psi, t) if len(t) > 2 else np.zeros_like(psi)
-    deg = 180.0 / np.pi
+    deg = 1.0 / DEGREE
     return {
         "model": trajectory.model,
         "time": t,
@@ -156,7 +163,7 @@ def flight_series(trajectory, length_unit: float = 0.0254) -> dict:
     }
 
 
-def flight_path_circle(design, throw, air_density: float = 1.225):
+def flight_path_circle(design, throw, air_density: float = SEA_LEVEL_AIR_DENSITY):
     """Eqn 63's circle for ``throw``: ``(centre_xy, radius)``, metres.
 
     ``R_p = 3 m sin(theta_0) / (rho S C_l0)`` (`theory.flight_path_radius`, the design's
@@ -198,13 +205,204 @@ def _inside(points, limits):
     return points
 
 
+def _view_limits(series, box):
+    """Axis limits ``[(lo, hi)] * 3`` in the plot's length unit: every path, the origin
+    and ``box`` (if given), the ground (z = 0) included, with a 6% margin."""
+    points = [s["path"] for s in series.values()] + [np.zeros((1, 3))]
+    if box is not None:
+        points.append(np.array([[b[0] for b in box], [b[1] for b in box]], dtype=float))
+    points = np.vstack(points)
+    points = points[np.all(np.isfinite(points), axis=1)]
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo[2] = min(lo[2], 0.0)
+    margin = 0.06 * max(np.max(hi - lo), 1e-9)
+    return [(lo[k] - margin, hi[k] + margin) for k in range(3)]
+
+
+def _four_view_axes(fig, limits):
+    """The plan, oblique (3D), side and front axes on a 2x2 grid in ``fig``.
+
+    Row heights and column widths follow the data ranges, so the equal-aspect panels
+    fill their cells: plan (Y by X) and front (X by Z) share X's extent."""
+    extent = [hi_ - lo_ for lo_, hi_ in limits]
+    grid = fig.add_gridspec(
+        2,
+        2,
+        width_ratios=[extent[1], max(extent[0], 0.5 * extent[1])],
+        height_ratios=[max(extent[0], 0.4 * extent[1]), max(extent[2], 0.4 * extent[1])],
+    )
+    ax_plan = fig.add_subplot(grid[0, 0])
+    ax_3d = fig.add_subplot(grid[0, 1], projection="3d")
+    ax_side = fig.add_subplot(grid[1, 0])
+    ax_front = fig.add_subplot(grid[1, 1])
+    return ax_plan, ax_3d, ax_side, ax_front
+
+
+def _draw_projection(ax, view, series, colours, box, limits, unit, tick_every):
+    """One equal-aspect 2D panel of `four_view`: ``view`` is ``(horizontal coordinate,
+    vertical coordinate, reversed horizontal, reversed vertical)`` (0, 1, 2 for X, Y,
+    Z); draws the box's outline and centre, each path with its landing point and time
+    ticks, and the release point."""
+    h, v, flip_h, flip_v = view
+    if box is not None:
+        (h0, h1), (v0, v1) = box[h], box[v]
+        ax.plot([h0, h1, h1, h0, h0], [v0, v0, v1, v1, v0], color="0.45", lw=1.0)
+        centre = [np.mean(b) for b in box]
+        ax.plot(centre[h], centre[v], "*", color="0.45", ms=7)
+    for label, s in series.items():
+        p = s["path"]
+        ax.plot(p[:, h], p[:, v], color=colours[label], lw=1.6)
+        landing = s["landing"]
+        if np.all(np.isfinite(landing)):
+            ax.plot(landing[h], landing[v], "X", color=colours[label], ms=9, mec="k", mew=0.6)
+        if tick_every:
+            k = np.searchsorted(s["time"], np.arange(tick_every, s["end_time"], tick_every))
+            k = k[k < len(s["time"])]
+            ax.plot(p[k, h], p[k, v], ".", color=colours[label], ms=5)
+    ax.plot(0.0, 0.0, "o", color="k", ms=6, zorder=5)
+    ax.set_xlim(*(limits[h][::-1] if flip_h else limits[h]))
+    ax.set_ylim(*(limits[v][::-1] if flip_v else limits[v]))
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(f"{_AXIS_NAMES[h]} ({unit})")
+    ax.set_ylabel(f"{_AXIS_NAMES[v]} ({unit})")
+    ax.grid(alpha=0.25)
+    ax.tick_params(labelsize=8)
+    ax.ticklabel_format(useOffset=False, style="plain")
+
+
+def _draw_circle(ax_plan, ax_3d, circle, limits, length_unit):
+    """``circle`` ``(centre_xy, radius)`` (m) on the ground, dashed, in the plan and
+    oblique views, where it falls inside the horizontal ``limits``."""
+    centre, radius = circle
+    angle = np.linspace(0.0, 2.0 * np.pi, 721)
+    ring = np.stack(
+        [
+            (centre[0] + radius * np.cos(angle)) / length_unit,
+            (centre[1] + radius * np.sin(angle)) / length_unit,
+            np.zeros_like(angle),
+        ],
+        axis=1,
+    )
+    ring = _inside(ring, limits[:2])
+    ax_plan.plot(ring[:, 1], ring[:, 0], color="k", ls="--", lw=1.0)
+    ax_3d.plot(ring[:, 0], ring[:, 1], ring[:, 2], color="k", ls="--", lw=1.0)
+
+
+def _draw_wind(ax_plan, ax_front, ax_3d, wind, limits):
+    """The horizontal ``wind`` ``(vx, vy)`` (m/s) as an arrow labelled with its speed
+    (mph) in the plan and front views (skipped where it points along the line of
+    sight), and as an arrow near a corner of the oblique view."""
+    speed = float(np.hypot(*wind))
+    direction = np.asarray(wind, dtype=float) / speed
+    text = f"wind {speed / MPH:.3g} mph"
+    # Screen directions: plan (right = +Y, up = -X), front (right = -X).
+    for ax, screen, anchor in (
+        (ax_plan, (direction[1], -direction[0]), (0.13, 0.82)),
+        (ax_front, (-direction[0], 0.0), (0.82, 0.8)),
+    ):
+        if np.hypot(*screen) < 1e-6:
+            continue
+        screen = np.asarray(screen) / np.hypot(*screen)
+        tail = np.asarray(anchor) - 0.06 * screen
+        head = np.asarray(anchor) + 0.06 * screen
+        ax.annotate(
+            "",
+            xy=head,
+            xytext=tail,
+            xycoords="axes fraction",
+            arrowprops=dict(arrowstyle="-|>", color="tab:cyan", lw=2.0),
+        )
+        ax.text(
+            anchor[0],
+            anchor[1] + 0.09,
+            text,
+            transform=ax.transAxes,
+            fontsize=8,
+            color="tab:cyan",
+            ha="center",
+            va="center",
+        )
+    span = 0.15 * max(limits[0][1] - limits[0][0], limits[1][1] - limits[1][0])
+    start = np.array([limits[0][0] + 0.5 * span, limits[1][1] - 0.5 * span, 0.0])
+    ax_3d.quiver(
+        *start, *(span * np.array([direction[0], direction[1], 0.0])), color="tab:cyan", lw=2
+    )
+    ax_3d.text(
+        *(start + 1.3 * span * np.array([direction[0], direction[1], 0.0])),
+        "wind",
+        color="tab:cyan",
+        fontsize=8,
+    )
+
+
+def _draw_oblique(ax_3d, series, colours, box, limits, unit):
+    """The oblique 3D panel of `four_view`: the box's edges, each path with its shadow
+    on the ground and its landing point, the release point; equal aspect."""
+    from matplotlib.ticker import MaxNLocator
+
+    if box is not None:
+        for edge in _box_edges(box):
+            ax_3d.plot(edge[:, 0], edge[:, 1], edge[:, 2], color="0.6", lw=0.8)
+    for label, s in series.items():
+        p = s["path"]
+        ax_3d.plot(p[:, 0], p[:, 1], p[:, 2], color=colours[label], lw=1.6)
+        ax_3d.plot(p[:, 0], p[:, 1], 0.0 * p[:, 2], color=colours[label], lw=0.7, alpha=0.35)
+        landing = s["landing"]
+        if np.all(np.isfinite(landing)):
+            ax_3d.plot(*landing, "X", color=colours[label], ms=8, mec="k", mew=0.6)
+    ax_3d.plot(0.0, 0.0, 0.0, "o", color="k", ms=5)
+    for k, axis in enumerate("xyz"):
+        getattr(ax_3d, f"set_{axis}lim")(*limits[k])
+        getattr(ax_3d, f"set_{axis}label")(f"{_AXIS_NAMES[k]} ({unit})", fontsize=8, labelpad=2)
+    ax_3d.zaxis.set_rotate_label(False)
+    ax_3d.zaxis.label.set_rotation(90)
+    ax_3d.set_box_aspect([limits[k][1] - limits[k][0] for k in range(3)])
+    ax_3d.view_init(elev=20, azim=-125)
+    ax_3d.tick_params(labelsize=7, pad=0)
+    for axis in (ax_3d.xaxis, ax_3d.yaxis, ax_3d.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    ax_3d.set_title("oblique view (shadow on the ground)", fontsize=10)
+
+
+def _four_view_legend(fig, series, colours, tick_every, circle, box, length_unit, unit):
+    """`four_view`'s legend below ``fig``: one line per flight, then the markers and,
+    when drawn, the time ticks, the Eqn 63 circle (its radius in ``unit``) and the box."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=colours[label], lw=1.6, label=label) for label in series]
+    handles += [
+        Line2D([], [], ls="", marker="o", color="k", label="release (origin)"),
+        Line2D([], [], ls="", marker="X", color="0.5", mec="k", label="ground contact"),
+    ]
+    if tick_every:
+        handles.append(
+            Line2D([], [], ls="", marker=".", color="0.3", label=f"every {tick_every:g} s")
+        )
+    if circle is not None:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color="k",
+                ls="--",
+                label=f"Eqn 63 circle, $R_p$ = {circle[1] / length_unit:.0f} {unit}",
+            )
+        )
+    if box is not None:
+        side = max(b[1] - b[0] for b in box)
+        handles.append(
+            Line2D([], [], color="0.45", marker="*", label=f"{side:g}-{unit} box and centre")
+        )
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
+
+
 def four_view(
     fig,
     trajectories,
     box=None,
     circle=None,
     wind=None,
-    length_unit: float = 0.0254,
+    length_unit: float = INCH,
     unit: str = "in",
     tick_every: float | None = 0.5,
     legend: bool = True,
@@ -223,184 +421,31 @@ def four_view(
     (crosses) and dots every ``tick_every`` seconds of flight are marked. Returns the
     axes ``{"plan", "side", "front", "oblique"}``.
     """
-    from matplotlib.ticker import MaxNLocator
-
     trajectories = _flight_dict(trajectories)
     series = {label: flight_series(tr, length_unit) for label, tr in trajectories.items()}
     colours = dict(zip(series, FLIGHT_COLOURS * 4, strict=False))
-
-    points = [s["path"] for s in series.values()] + [np.zeros((1, 3))]
-    if box is not None:
-        points.append(np.array([[b[0] for b in box], [b[1] for b in box]], dtype=float))
-    points = np.vstack(points)
-    points = points[np.all(np.isfinite(points), axis=1)]
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    lo[2] = min(lo[2], 0.0)
-    margin = 0.06 * max(np.max(hi - lo), 1e-9)
-    limits = [(lo[k] - margin, hi[k] + margin) for k in range(3)]
-
-    # Row heights and column widths follow the data ranges, so the equal-aspect panels
-    # fill their cells: plan (Y by X) and front (X by Z) share X's extent.
-    extent = [hi_ - lo_ for lo_, hi_ in limits]
-    grid = fig.add_gridspec(
-        2,
-        2,
-        width_ratios=[extent[1], max(extent[0], 0.5 * extent[1])],
-        height_ratios=[max(extent[0], 0.4 * extent[1]), max(extent[2], 0.4 * extent[1])],
-    )
-    ax_plan = fig.add_subplot(grid[0, 0])
-    ax_3d = fig.add_subplot(grid[0, 1], projection="3d")
-    ax_side = fig.add_subplot(grid[1, 0])
-    ax_front = fig.add_subplot(grid[1, 1])
-    # (axes, horizontal coordinate, vertical coordinate, reversed horizontal, reversed vertical)
-    views = (
-        (ax_plan, 1, 0, False, True),
-        (ax_side, 1, 2, False, False),
-        (ax_front, 0, 2, True, False),
-    )
-    names = "XYZ"
-    for ax, h, v, flip_h, flip_v in views:
-        if box is not None:
-            (h0, h1), (v0, v1) = box[h], box[v]
-            ax.plot([h0, h1, h1, h0, h0], [v0, v0, v1, v1, v0], color="0.45", lw=1.0)
-            centre = [np.mean(b) for b in box]
-            ax.plot(centre[h], centre[v], "*", color="0.45", ms=7)
-        for label, s in series.items():
-            p = s["path"]
-            ax.plot(p[:, h], p[:, v], color=colours[label], lw=1.6)
-            landing = s["landing"]
-            if np.all(np.isfinite(landing)):
-                ax.plot(landing[h], landing[v], "X", color=colours[label], ms=9, mec="k", mew=0.6)
-            if tick_every:
-                k = np.searchsorted(s["time"], np.arange(tick_every, s["end_time"], tick_every))
-                k = k[k < len(s["time"])]
-                ax.plot(p[k, h], p[k, v], ".", color=colours[label], ms=5)
-        ax.plot(0.0, 0.0, "o", color="k", ms=6, zorder=5)
-        ax.set_xlim(*(limits[h][::-1] if flip_h else limits[h]))
-        ax.set_ylim(*(limits[v][::-1] if flip_v else limits[v]))
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(f"{names[h]} ({unit})")
-        ax.set_ylabel(f"{names[v]} ({unit})")
-        ax.grid(alpha=0.25)
-        ax.tick_params(labelsize=8)
-        ax.ticklabel_format(useOffset=False, style="plain")
-    ax_plan.set_title("plan view, from above", fontsize=10)
-    ax_side.set_title("side view, from +X", fontsize=10)
-    ax_front.set_title("front view, from +Y (looking back at the thrower)", fontsize=10)
-
+    limits = _view_limits(series, box)
+    ax_plan, ax_3d, ax_side, ax_front = _four_view_axes(fig, limits)
+    # (axes, (horizontal coordinate, vertical coordinate, reversed horizontal, reversed
+    # vertical), title)
+    for ax, view, title in (
+        (ax_plan, (1, 0, False, True), "plan view, from above"),
+        (ax_side, (1, 2, False, False), "side view, from +X"),
+        (ax_front, (0, 2, True, False), "front view, from +Y (looking back at the thrower)"),
+    ):
+        _draw_projection(ax, view, series, colours, box, limits, unit, tick_every)
+        ax.set_title(title, fontsize=10)
     if circle is not None:
-        centre, radius = circle
-        angle = np.linspace(0.0, 2.0 * np.pi, 721)
-        ring = np.stack(
-            [
-                (centre[0] + radius * np.cos(angle)) / length_unit,
-                (centre[1] + radius * np.sin(angle)) / length_unit,
-                np.zeros_like(angle),
-            ],
-            axis=1,
-        )
-        ring = _inside(ring, limits[:2])
-        ax_plan.plot(ring[:, 1], ring[:, 0], color="k", ls="--", lw=1.0)
-        ax_3d.plot(ring[:, 0], ring[:, 1], ring[:, 2], color="k", ls="--", lw=1.0)
-
+        _draw_circle(ax_plan, ax_3d, circle, limits, length_unit)
     if wind is not None and np.hypot(*wind) > 0:
-        speed = float(np.hypot(*wind))
-        direction = np.asarray(wind, dtype=float) / speed
-        text = f"wind {speed / 0.44704:.3g} mph"
-        # Screen directions: plan (right = +Y, up = -X), front (right = -X).
-        for ax, screen, anchor in (
-            (ax_plan, (direction[1], -direction[0]), (0.13, 0.82)),
-            (ax_front, (-direction[0], 0.0), (0.82, 0.8)),
-        ):
-            if np.hypot(*screen) < 1e-6:
-                continue
-            screen = np.asarray(screen) / np.hypot(*screen)
-            tail = np.asarray(anchor) - 0.06 * screen
-            head = np.asarray(anchor) + 0.06 * screen
-            ax.annotate(
-                "",
-                xy=head,
-                xytext=tail,
-                xycoords="axes fraction",
-                arrowprops=dict(arrowstyle="-|>", color="tab:cyan", lw=2.0),
-            )
-            ax.text(
-                anchor[0],
-                anchor[1] + 0.09,
-                text,
-                transform=ax.transAxes,
-                fontsize=8,
-                color="tab:cyan",
-                ha="center",
-                va="center",
-            )
-        span = 0.15 * max(limits[0][1] - limits[0][0], limits[1][1] - limits[1][0])
-        start = np.array([limits[0][0] + 0.5 * span, limits[1][1] - 0.5 * span, 0.0])
-        ax_3d.quiver(
-            *start, *(span * np.array([direction[0], direction[1], 0.0])), color="tab:cyan", lw=2
-        )
-        ax_3d.text(
-            *(start + 1.3 * span * np.array([direction[0], direction[1], 0.0])),
-            "wind",
-            color="tab:cyan",
-            fontsize=8,
-        )
-
-    if box is not None:
-        for edge in _box_edges(box):
-            ax_3d.plot(edge[:, 0], edge[:, 1], edge[:, 2], color="0.6", lw=0.8)
-    for label, s in series.items():
-        p = s["path"]
-        ax_3d.plot(p[:, 0], p[:, 1], p[:, 2], color=colours[label], lw=1.6)
-        ax_3d.plot(p[:, 0], p[:, 1], 0.0 * p[:, 2], color=colours[label], lw=0.7, alpha=0.35)
-        landing = s["landing"]
-        if np.all(np.isfinite(landing)):
-            ax_3d.plot(*landing, "X", color=colours[label], ms=8, mec="k", mew=0.6)
-    ax_3d.plot(0.0, 0.0, 0.0, "o", color="k", ms=5)
-    for k, axis in enumerate("xyz"):
-        getattr(ax_3d, f"set_{axis}lim")(*limits[k])
-        getattr(ax_3d, f"set_{axis}label")(f"{names[k]} ({unit})", fontsize=8, labelpad=2)
-    ax_3d.zaxis.set_rotate_label(False)
-    ax_3d.zaxis.label.set_rotation(90)
-    ax_3d.set_box_aspect([limits[k][1] - limits[k][0] for k in range(3)])
-    ax_3d.view_init(elev=20, azim=-125)
-    ax_3d.tick_params(labelsize=7, pad=0)
-    for axis in (ax_3d.xaxis, ax_3d.yaxis, ax_3d.zaxis):
-        axis.set_major_locator(MaxNLocator(5))
-    ax_3d.set_title("oblique view (shadow on the ground)", fontsize=10)
-
+        _draw_wind(ax_plan, ax_front, ax_3d, wind, limits)
+    _draw_oblique(ax_3d, series, colours, box, limits, unit)
     if legend:
-        from matplotlib.lines import Line2D
-
-        handles = [Line2D([], [], color=colours[label], lw=1.6, label=label) for label in series]
-        handles += [
-            Line2D([], [], ls="", marker="o", color="k", label="release (origin)"),
-            Line2D([], [], ls="", marker="X", color="0.5", mec="k", label="ground contact"),
-        ]
-        if tick_every:
-            handles.append(
-                Line2D([], [], ls="", marker=".", color="0.3", label=f"every {tick_every:g} s")
-            )
-        if circle is not None:
-            handles.append(
-                Line2D(
-                    [],
-                    [],
-                    color="k",
-                    ls="--",
-                    label=f"Eqn 63 circle, $R_p$ = {circle[1] / length_unit:.0f} {unit}",
-                )
-            )
-        if box is not None:
-            side = max(b[1] - b[0] for b in box)
-            handles.append(
-                Line2D([], [], color="0.45", marker="*", label=f"{side:g}-{unit} box and centre")
-            )
-        fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
+        _four_view_legend(fig, series, colours, tick_every, circle, box, length_unit, unit)
     return {"plan": ax_plan, "side": ax_side, "front": ax_front, "oblique": ax_3d}
 
 
-# Series that carry the time-accurate model's twice-per-revolution wobble.
+# Series that carry the twice-per-revolution wobble of a model that resolves the spin.
 _WOBBLING = ("phi", "theta", "psi_rate", "alpha", "precession_rate")
 
 #: Time-series panels: key of `flight_series` -> (y label, title).
@@ -422,7 +467,7 @@ def time_series(
     trajectories,
     panels=tuple(TIME_SERIES_PANELS),
     ncols: int = 3,
-    length_unit: float = 0.0254,
+    length_unit: float = INCH,
     unit: str = "in",
     smooth: bool = True,
 ):
@@ -443,7 +488,7 @@ def time_series(
         raw, thick = [], []
         for label, s in series.items():
             y = s[key]
-            if smooth and key in _WOBBLING and s["model"] == "time-accurate" and len(y) > 2:
+            if smooth and key in _WOBBLING and s["model"].resolves_spin and len(y) > 2:
                 any_smoothed = True
                 mean = _revolution_mean(s["time"], y, s["psi"])
                 ax.plot(s["time"], y, color=colours[label], lw=0.6, alpha=0.35)

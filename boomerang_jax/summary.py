@@ -22,6 +22,66 @@ def check_flight_condition(theta, chi) -> None:
     check_range("chi", chi, low=0.0, high=20.0)
 
 
+def _maybe(value):
+    """``value`` as a float, or None where it is not finite."""
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
+def _trim_and_stability(coefficients, target):
+    """The trim of ``coefficients(alpha) -> (C_L bar, C_M bar)`` at the ratio ``target``
+    (`theory.trim`) and Eqn 69's stability slope (1/rad) there, or at ``alpha = 0`` when
+    there is no trim: ``(exists, alpha (rad), slope, stable)``."""
+    solution = theory.trim(coefficients, target)
+    alpha = jnp.where(solution.found, solution.alpha, 0.0)
+    slope = theory.stability_slope(coefficients, alpha)
+    return bool(solution.found), solution.alpha, float(slope), bool(slope < 0)
+
+
+def _mass_and_reference(design) -> dict:
+    """The design's mass properties (used and derived from geometry), reference
+    quantities and airfoil lift, SI, JSON-ready."""
+    props = design.mass_properties()
+    ref = design.reference_quantities()
+    derived = design.derived_mass_properties()
+    return {
+        "mass_source": "override" if design.mass_override is not None else "derived",
+        "mass_kg": float(props.mass),
+        "cg_m": np.asarray(props.cg).tolist(),
+        "inertia_kg_m2": np.asarray(props.inertia).tolist(),
+        "derived_mass_kg": float(derived.mass),
+        "derived_cg_m": np.asarray(derived.cg).tolist(),
+        "derived_inertia_kg_m2": np.asarray(derived.inertia).tolist(),
+        "reference_radius_m": float(ref.radius),
+        "reference_area_m2": float(ref.area),
+        "reference_chord_m": float(ref.chord),
+        "cl0": float(design.airfoil.cl0),
+        "cl_alpha_per_rad": float(design.airfoil.cl_alpha),
+    }
+
+
+def _path_radii(design, theta, chi, cm_bar, air) -> dict:
+    """The flight-path radius (m) of Eqn 63 at ``theta``, of Eqn 67 at ``chi``, and with
+    the real spin inertia and the rolling moment ``cm_bar`` (`theory`'s
+    ``flight_path_radius_gyroscopic``), at air density ``air`` (kg/m^3)."""
+    props = design.mass_properties()
+    ref = design.reference_quantities()
+    cl0 = design.airfoil.cl0
+    return {
+        "flight_path_radius_m": float(
+            theory.flight_path_radius(props.mass, theta, cl0, ref.area, air)
+        ),
+        "flight_path_radius_chi_m": float(
+            theory.flight_path_radius_chi(props.mass, chi, cl0, ref.area, air)
+        ),
+        "flight_path_radius_gyroscopic_m": float(
+            theory.flight_path_radius_gyroscopic(
+                props.inertia[2, 2], theta, chi, cm_bar, ref.area, ref.radius, air
+            )
+        ),
+    }
+
+
 def theory_summary(
     design, theta, chi, air_density: float = SEA_LEVEL_AIR_DENSITY, n_per_blade: int = 16
 ) -> dict:
@@ -35,77 +95,41 @@ def theory_summary(
     check_flight_condition(theta, chi)
     props = design.mass_properties()
     ref = design.reference_quantities()
-    air = air_density
     airfoil = design.airfoil
-    spin_inertia = props.inertia[2, 2]
-    target = theory.trim_ratio(spin_inertia, props.mass, ref.radius, theta, chi)
+    target = theory.trim_ratio(props.inertia[2, 2], props.mass, ref.radius, theta, chi)
 
     closed = theory.paper_coefficients(chi, airfoil.cl0, airfoil.cl_alpha)
-    trim = theory.trim(closed, target)
     cl_bar, cm_bar = closed(0.0)
+    trim_exists, trim_alpha, slope_closed, stable_closed = _trim_and_stability(closed, target)
 
     def planform(alpha):
         c = averaged_coefficients(design, chi, alpha, n_per_blade)
         return c.lift, c.rolling
 
-    trim_planform = theory.trim(planform, target)
     cl_planform, cm_planform = planform(0.0)
-
-    def stable(solution, coefficients):
-        alpha = jnp.where(solution.found, solution.alpha, 0.0)
-        slope = theory.stability_slope(coefficients, alpha)
-        return bool(slope < 0), float(slope)
-
-    stable_closed, slope_closed = stable(trim, closed)
-    stable_planform, slope_planform = stable(trim_planform, planform)
-    theta_eq = theory.equilibrium_inclination(chi)
-
-    def maybe(value):
-        value = float(value)
-        return value if np.isfinite(value) else None
-
-    derived = design.derived_mass_properties()
+    exists_planform, alpha_planform, slope_planform, stable_planform = _trim_and_stability(
+        planform, target
+    )
     return {
         "design": design.name,
         "theta_deg": float(theta / DEGREE),
         "chi": float(chi),
-        "mass_source": "override" if design.mass_override is not None else "derived",
-        "mass_kg": float(props.mass),
-        "cg_m": np.asarray(props.cg).tolist(),
-        "inertia_kg_m2": np.asarray(props.inertia).tolist(),
-        "derived_mass_kg": float(derived.mass),
-        "derived_cg_m": np.asarray(derived.cg).tolist(),
-        "derived_inertia_kg_m2": np.asarray(derived.inertia).tolist(),
-        "reference_radius_m": float(ref.radius),
-        "reference_area_m2": float(ref.area),
-        "reference_chord_m": float(ref.chord),
-        "cl0": float(airfoil.cl0),
-        "cl_alpha_per_rad": float(airfoil.cl_alpha),
-        "air_density_kg_m3": air,
-        "flight_path_radius_m": float(
-            theory.flight_path_radius(props.mass, theta, airfoil.cl0, ref.area, air)
-        ),
-        "flight_path_radius_chi_m": float(
-            theory.flight_path_radius_chi(props.mass, chi, airfoil.cl0, ref.area, air)
-        ),
-        "flight_path_radius_gyroscopic_m": float(
-            theory.flight_path_radius_gyroscopic(
-                spin_inertia, theta, chi, cm_bar, ref.area, ref.radius, air
-            )
-        ),
-        "equilibrium_inclination_deg": maybe(theta_eq / DEGREE),
+        **_mass_and_reference(design),
+        "air_density_kg_m3": air_density,
+        **_path_radii(design, theta, chi, cm_bar, air_density),
+        "equilibrium_inclination_deg": _maybe(theory.equilibrium_inclination(chi) / DEGREE),
         "chi_min": theory.CHI_MIN,
         "cl_bar": float(cl_bar),
         "cm_bar": float(cm_bar),
         "trim_ratio": float(target),
-        "trim_exists": bool(trim.found),
-        "trim_alpha_deg": maybe(trim.alpha / DEGREE),
+        "trim_exists": trim_exists,
+        "trim_alpha_deg": _maybe(trim_alpha / DEGREE),
         "stability_slope_per_rad": slope_closed,
         "stable": stable_closed,
         "cl_bar_planform": float(cl_planform),
         "cm_bar_planform": float(cm_planform),
-        "trim_exists_planform": bool(trim_planform.found),
-        "trim_alpha_planform_deg": maybe(trim_planform.alpha / DEGREE),
+        "trim_exists_planform": exists_planform,
+        "trim_alpha_planform_deg": _maybe(alpha_planform / DEGREE),
         "stability_slope_planform_per_rad": slope_planform,
         "stable_planform": stable_planform,
     }

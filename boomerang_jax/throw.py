@@ -143,6 +143,18 @@ class Wind(eqx.Module):
         return self.velocity * (z / self.reference_height) ** self.exponent
 
 
+def tip_speed_ratio(spin, radius, speed):
+    """``chi = |omega| R / V`` (Eqn 17, Table I): blade-tip speed from the spin rate
+    (rad/s) at radius ``R`` (m) over the flight speed ``V`` (m/s)."""
+    return jnp.abs(spin) * radius / speed
+
+
+def spin_from_tip_speed_ratio(chi, radius, speed):
+    """The spin rate (rad/s) of tip-speed ratio ``chi`` at radius ``R`` (m) and speed
+    ``V`` (m/s): the inverse of `tip_speed_ratio`, ``omega = chi V / R``."""
+    return chi * speed / radius
+
+
 def calm() -> Wind:
     """No wind."""
     return Wind(velocity=jnp.zeros(3))
@@ -153,9 +165,10 @@ def horizontal_wind(speed, toward) -> Wind:
     return Wind(velocity=jnp.stack([speed * jnp.cos(toward), speed * jnp.sin(toward), 0.0 * speed]))
 
 
-class RigidBodyState(eqx.Module):
-    """Position and velocity of the CG (earth, m and m/s), body-to-earth unit quaternion,
-    body angular velocity (rad/s)."""
+class ReleaseState(eqx.Module):
+    """The body at release: position and velocity of the CG (earth, m and m/s),
+    body-to-earth unit quaternion, body angular velocity (rad/s). Each flight model
+    starts its own state from it."""
 
     position: Float[Array, "3"]
     velocity: Float[Array, "3"]
@@ -205,9 +218,10 @@ class Throw(eqx.Module):
         """A throw with spin ``chi * speed / R_ref`` (Eqns 17-18: chi_0 = 0.85 by default)."""
         check_range("throw.chi", chi, low=0.0, high=20.0)
         radius = design.reference_quantities().radius
-        return cls(speed=speed, spin=chi * speed / radius, handedness=design.handedness, **kwargs)
+        spin = spin_from_tip_speed_ratio(chi, radius, speed)
+        return cls(speed=speed, spin=spin, handedness=design.handedness, **kwargs)
 
-    def release_state(self) -> RigidBodyState:
+    def release_state(self) -> ReleaseState:
         """The body's state at release: position, velocity, attitude and spin."""
         ce, se = jnp.cos(self.elevation), jnp.sin(self.elevation)
         ca, sa = jnp.cos(self.aim), jnp.sin(self.aim)
@@ -227,7 +241,7 @@ class Throw(eqx.Module):
         b2 = jnp.cross(axis, b1)
         body_to_earth = jnp.stack([b1, b2, axis], axis=1)
         quaternion = rotations.quat_from_euler(*rotations.euler_from_matrix(body_to_earth.T))
-        return RigidBodyState(
+        return ReleaseState(
             position=jnp.stack([0.0 * ca, 0.0 * ca, self.release_height]),
             velocity=self.speed * direction,
             quaternion=quaternion,

@@ -1,9 +1,10 @@
 """A simulated flight as a pytree: saved states, the paper's angles, outcome numbers.
 
-`simulate` validates its inputs (before anything is traced), integrates the flight
-(`boomerang_jax.simulate`) and returns a `Trajectory`. Everything in a `Trajectory` is
-a differentiable function of the design and the throw (``jax.grad`` through `simulate`;
-the event time comes from a root finder), and `simulate` works under ``jax.vmap``.
+`simulate` validates its inputs (before anything is traced), integrates the flight with
+the options' flight model (`boomerang_jax.integrate`, `boomerang_jax.models`) and returns
+a `Trajectory`. Everything in a `Trajectory` is a differentiable function of the design
+and the throw (``jax.grad`` through `simulate`; the event time comes from a root
+finder), and `simulate` works under ``jax.vmap``.
 
 Outcomes are measured on the solver's own nodes (its accepted steps) and the cubic
 Hermite interpolant between them (`boomerang_jax.extrema`), never on the save grid, so
@@ -31,34 +32,21 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-from . import extrema, rotations
-from . import simulate as sim
+from . import extrema
+from . import integrate as ig
+from .models import AbstractFlightModel
+from .options import SimulationOptions
+from .status import Status, complete
+from .throw import tip_speed_ratio
 from .validation import DesignError
-
-# The spin-averaged model's validity domain, measured against the time-accurate model
-# (`python experiments/averaged_validity.py`: two designs, two throws, 16 spins each):
-# the best single thresholds for an averaged landing point within 20% of the flight's
-# size of the time-accurate one. No threshold holds for both designs at 10% (README,
-# Simulator, has the misclassification counts).
-AVERAGING_MIN_CHI = 0.17  # tip-speed ratio omega R / |v_air| along the flight
-AVERAGING_MAX_TURN = 0.076  # spin-axis turn rate |d d3/dt| over the spin rate
-
-STATUS = (
-    "landed",
-    "caught",
-    "airborne at t_max",
-    "max steps reached",
-    "non-finite state",
-    "solver failed",
-    "spin lost",
-)
 
 
 class Trajectory(eqx.Module):
-    """One flight. Series are on the save grid (``times``); entries after the end of the
-    flight are NaN and ``valid`` is False there. SI units, angles in radians."""
+    """One flight of ``model``. Series are on the save grid (``times``); entries after
+    the end of the flight are NaN and ``valid`` is False there. SI units, angles in
+    radians. ``status`` is a `boomerang_jax.Status` code."""
 
-    model: str = eqx.field(static=True)
+    model: AbstractFlightModel = eqx.field(static=True)
     times: Float[Array, " n"]
     valid: Bool[Array, " n"]
     position: Float[Array, "n 3"]
@@ -83,7 +71,7 @@ class Trajectory(eqx.Module):
     launch_curvature: Float[Array, ""]
     launch_curvature_radius: Float[Array, ""]
     steps: Float[Array, ""]
-    status: Float[Array, ""]  # index into STATUS
+    status: Float[Array, ""]  # a Status code
     within_validity: Bool[Array, ""]  # the model's assumptions hold along the flight
 
     @property
@@ -91,11 +79,11 @@ class Trajectory(eqx.Module):
         """True where the flight is complete: it landed or was caught. A flight still
         airborne at ``t_max`` is not a success (its outcomes cover only part of it), nor
         is one whose solve failed or whose spin was lost."""
-        return self.status <= 1
+        return complete(self.status)
 
     def status_name(self) -> str:
         """The status as words (concrete, unbatched trajectories)."""
-        return STATUS[int(self.status)]
+        return Status(int(self.status)).label
 
 
 def _root(squared):
@@ -119,98 +107,48 @@ def _ground_track_curvature(velocity, acceleration):
     return (vx * ay - vy * ax) / (vx * vx + vy * vy) ** 1.5
 
 
-def _grid_derivative(values, times):
-    """d values / dt on the uniform save grid: central differences inside the flight,
-    one-sided at its ends (``times`` is inf after the end)."""
-    valid = jnp.isfinite(times)
-    dt = times[1] - times[0]
-    forward = (jnp.roll(values, -1) - values) / dt
-    backward = (values - jnp.roll(values, 1)) / dt
-    has_next = jnp.roll(valid, -1).at[-1].set(False)
-    has_previous = jnp.roll(valid, 1).at[0].set(False)
-    return jnp.where(
-        has_next & has_previous,
-        0.5 * (forward + backward),
-        jnp.where(has_previous, backward, forward),
-    )
+def _on_grid(valid, x, fill):
+    """``x`` on the save grid where ``valid``, ``fill`` (broadcast) elsewhere."""
+    return jnp.where(valid.reshape(valid.shape + (1,) * (x.ndim - 1)), x, fill)
 
 
-def averaging_indicators(solution: sim.Solution, throw, radius):
-    """Smallest tip-speed ratio and largest spin-axis turn rate over spin rate along a
-    spin-averaged flight, at the solver's nodes (the turn rate over each step: the angle
-    between its end axes over its length)."""
-    states = solution.step_states
-    on_flight = jnp.isfinite(solution.step_times)
-    air = states.velocity - jax.vmap(throw.wind.at)(
-        jnp.where(on_flight, states.position[:, 2], 0.0)
-    )
-    chi = jnp.abs(states.spin) * radius / jnp.linalg.norm(air, axis=-1)
-    axis = states.axis / jnp.linalg.norm(states.axis, axis=-1, keepdims=True)
-    cosine = jnp.clip(jnp.sum(axis[1:] * axis[:-1], axis=-1), -1.0, 1.0)
-    dt = jnp.diff(solution.step_times)
-    spin = 0.5 * (jnp.abs(states.spin[1:]) + jnp.abs(states.spin[:-1]))
-    step_ok = on_flight[1:] & (dt > 0)
-    turn = jnp.arccos(cosine) / jnp.where(step_ok, dt * spin, 1.0)
-    min_chi = jnp.min(jnp.where(on_flight, chi, jnp.inf))
-    max_turn = jnp.max(jnp.where(step_ok, turn, 0.0))
-    return min_chi, max_turn
-
-
-def _within_validity(solution: sim.Solution, throw, radius):
-    """Whether the flight stays where its model holds: always for the time-accurate
-    model; inside `AVERAGING_MIN_CHI` and `AVERAGING_MAX_TURN` for the averaged one."""
-    if solution.step_states is None:
-        return jnp.array(True)
-    min_chi, max_turn = jax.lax.stop_gradient(averaging_indicators(solution, throw, radius))
-    return (min_chi >= AVERAGING_MIN_CHI) & (max_turn <= AVERAGING_MAX_TURN)
-
-
-def _model_series(solution: sim.Solution, params, model: str):
-    """Quaternion, spin axis, body spin rate, precession rate on the grid; launch
-    accelerations."""
-    states = solution.grid_states
-    if model == "time-accurate":
-        quaternion = states.quaternion / jnp.linalg.norm(states.quaternion, axis=-1, keepdims=True)
-        matrices = jax.vmap(rotations.quat_to_matrix)(quaternion)
-        euler = jax.vmap(lambda m: rotations.euler_from_matrix(m.T))(matrices)
-        rates = jax.vmap(rotations.euler_rates_from_body_rates)(
-            euler[:, 1], euler[:, 2], states.omega
-        )
-        spin, precession = states.omega[:, 2], rates[:, 0]
-        field = sim.rigid_body_field
-    else:
-        axis = states.axis / jnp.linalg.norm(states.axis, axis=-1, keepdims=True)
-        phi = jnp.arctan2(axis[:, 0], -axis[:, 1])
-        theta = jnp.arccos(jnp.clip(axis[:, 2], -1.0, 1.0))
-        euler = jnp.stack([phi, theta, states.azimuth], -1)
-        quaternion = jax.vmap(rotations.quat_from_euler)(phi, theta, states.azimuth)
-        matrices = jax.vmap(rotations.quat_to_matrix)(quaternion)
-        # The slow model's node moves smoothly: difference it on the save grid.
-        precession = _grid_derivative(jnp.unwrap(phi), solution.grid_times)
-        spin = states.spin
-        field = sim.gyroscope_field
-    launch_acceleration = jax.vmap(lambda y: field(0.0, y, params).velocity)(solution.launch_states)
-    return quaternion, matrices[..., 2], euler, spin, precession, launch_acceleration
-
-
-def make_trajectory(design, throw, options, solution: sim.Solution, params) -> Trajectory:
-    """Derived series and outcome numbers of a solved flight (traceable)."""
+def _series(throw, options, solution: ig.Solution, params, radius) -> dict:
+    """The saved series (NaN after the end) and the launch curvature."""
+    model = options.model
     valid = jnp.isfinite(solution.grid_times)
-    clean = lambda x: jnp.where(valid.reshape(valid.shape + (1,) * (x.ndim - 1)), x, jnp.nan)  # noqa: E731
-    safe_states = jax.tree_util.tree_map(
-        lambda x: jnp.where(valid.reshape(valid.shape + (1,) * (x.ndim - 1)), x, x[:1]),
-        solution.grid_states,
-    )
-    safe_solution = eqx.tree_at(lambda s: s.grid_states, solution, safe_states)
-    quaternion, axis, euler, spin, precession, launch_acc = _model_series(
-        safe_solution, params, options.model
-    )
-    position, velocity = safe_states.position, safe_states.velocity
+    # After the end the states are copies of the first, so nothing there is non-finite.
+    states = jax.tree_util.tree_map(lambda x: _on_grid(valid, x, x[:1]), solution.grid_states)
+    attitude = model.attitude(states, solution.grid_times)
+    position, velocity = states.position, states.velocity
     air = velocity - jax.vmap(throw.wind.at)(position[:, 2])
     airspeed = jnp.linalg.norm(air, axis=-1)
-    radius = design.reference_quantities().radius
-    alpha = jnp.arcsin(jnp.clip(-jnp.sum(air * axis, -1) / airspeed, -1.0, 1.0))
+    alpha = jnp.arcsin(jnp.clip(-jnp.sum(air * attitude.axis, -1) / airspeed, -1.0, 1.0))
+    launch_acc = jax.vmap(lambda y: model.vector_field(0.0, y, params).velocity)(
+        solution.launch_states
+    )
+    curvature = jnp.mean(_ground_track_curvature(solution.launch_states.velocity, launch_acc))
+    series = {
+        "position": position,
+        "velocity": velocity,
+        "quaternion": attitude.quaternion,
+        "euler": attitude.euler,
+        "chi": tip_speed_ratio(attitude.spin, radius, airspeed),
+        "alpha": alpha,
+        "precession_rate": attitude.precession_rate,
+        "speed": jnp.linalg.norm(velocity, axis=-1),
+        "height": position[:, 2],
+    }
+    return {
+        **{k: _on_grid(valid, v, jnp.nan) for k, v in series.items()},
+        "times": jnp.where(valid, solution.grid_times, jnp.nan),
+        "valid": valid,
+        "launch_curvature": curvature,
+        "launch_curvature_radius": 1.0 / jnp.abs(curvature),
+    }
 
+
+def _outcomes(options, solution: ig.Solution, radius) -> dict:
+    """Outcome numbers measured on the solver's nodes (module docstring)."""
     end = solution.end_state.position
     nodes = (solution.step_times, solution.step_position, solution.step_velocity)
     on_flight = jnp.isfinite(solution.step_times)
@@ -225,66 +163,55 @@ def make_trajectory(design, throw, options, solution: sim.Solution, params) -> T
     index = jnp.arange(on_flight.shape[0])
     returning = on_flight & (index >= far.index) & has_return_leg
     close = extrema.node_extremum(plan, *nodes, returning, maximise=False)
-    closest = jnp.where(has_return_leg, _root(close.value), end_distance)
-    catch_height = jnp.where(has_return_leg, close.position[2], end[2])
     to_catch = extrema.squared_distance(options.catch_point)
     catch = extrema.node_extremum(to_catch, *nodes, returning, maximise=False)
     end_error = _safe_norm(end - options.catch_point)
-    catch_error = jnp.where(has_return_leg, _root(catch.value), end_error)
-    # A return worth the name: the path's own wobble brings the end a few centimetres
-    # nearer than the farthest point of a flight that never turned back.
-    returned = end_distance < max_distance - radius
+    return {
+        "flight_time": solution.end_time,
+        "end_position": end,
+        "max_distance": max_distance,
+        "max_height": top.value,
+        "max_height_time": top.time,
+        # A return worth the name: the path's own wobble brings the end a few centimetres
+        # nearer than the farthest point of a flight that never turned back.
+        "returned": end_distance < max_distance - radius,
+        "closest_approach": jnp.where(has_return_leg, _root(close.value), end_distance),
+        "catch_height": jnp.where(has_return_leg, close.position[2], end[2]),
+        "catch_error": jnp.where(has_return_leg, _root(catch.value), end_error),
+    }
 
-    curvature = jnp.mean(_ground_track_curvature(solution.launch_states.velocity, launch_acc))
 
-    mask = dict(zip(options.event_names, solution.event_mask, strict=True))
-    landed = mask["ground"]
-    caught = mask.get("catch", jnp.array(False))
-    spin_lost = mask.get("spin lost", jnp.array(False))
-    finite = jnp.all(jnp.isfinite(end)) & jnp.all(
-        jnp.isfinite(jnp.where(valid[:, None], position, 0.0))
-    )
+def _status(options, solution: ig.Solution, position_ok):
+    """The `Status` code: a failure first, then the event that ended the flight, else
+    airborne at ``t_max``."""
     result = solution.result
-    status = jnp.select(
-        [
-            ~finite,
-            result == dfx.RESULTS.max_steps_reached,
-            (result != dfx.RESULTS.successful) & (result != dfx.RESULTS.event_occurred),
-            landed,
-            caught,
-            spin_lost,
-        ],
-        [4, 3, 5, 0, 1, 6],
-        default=2,
-    )
+    failures = {
+        Status.NON_FINITE: ~(jnp.all(jnp.isfinite(solution.end_state.position)) & position_ok),
+        Status.MAX_STEPS: result == dfx.RESULTS.max_steps_reached,
+        Status.SOLVER_FAILED: (result != dfx.RESULTS.successful)
+        & (result != dfx.RESULTS.event_occurred),
+    }
+    ends = dict(zip(options.events, solution.event_mask, strict=True))
+    cases = {**failures, **ends}
+    return jnp.select(list(cases.values()), [int(s) for s in cases], default=int(Status.AIRBORNE))
+
+
+def make_trajectory(design, throw, options, solution: ig.Solution, params) -> Trajectory:
+    """Derived series and outcome numbers of a solved flight (traceable)."""
+    radius = design.reference_quantities().radius
+    series = _series(throw, options, solution, params, radius)
+    outcomes = _outcomes(options, solution, radius)
+    valid = series["valid"]
+    position_ok = jnp.all(jnp.isfinite(jnp.where(valid[:, None], series["position"], 0.0)))
+    landed = dict(zip(options.events, solution.event_mask, strict=True))[Status.LANDED]
     return Trajectory(
         model=options.model,
-        times=jnp.where(valid, solution.grid_times, jnp.nan),
-        valid=valid,
-        position=clean(position),
-        velocity=clean(velocity),
-        quaternion=clean(quaternion),
-        euler=clean(euler),
-        chi=clean(jnp.abs(spin) * radius / airspeed),
-        alpha=clean(alpha),
-        precession_rate=clean(precession),
-        speed=clean(jnp.linalg.norm(velocity, axis=-1)),
-        height=clean(position[:, 2]),
-        flight_time=solution.end_time,
-        end_position=end,
-        landing_point=jnp.where(landed, end, jnp.nan),
-        max_distance=max_distance,
-        max_height=top.value,
-        max_height_time=top.time,
-        returned=returned,
-        closest_approach=closest,
-        catch_height=catch_height,
-        catch_error=catch_error,
-        launch_curvature=curvature,
-        launch_curvature_radius=1.0 / jnp.abs(curvature),
+        **series,
+        **outcomes,
+        landing_point=jnp.where(landed, outcomes["end_position"], jnp.nan),
         steps=solution.steps,
-        status=status,
-        within_validity=_within_validity(solution, throw, radius),
+        status=_status(options, solution, position_ok),
+        within_validity=options.model.within_validity(solution, throw, radius),
     )
 
 
@@ -300,13 +227,14 @@ def check_inputs(design, throw, options) -> None:
 
 @eqx.filter_jit
 def _simulate(design, throw, options):
-    params = sim.flight_parameters(design, throw, options)
-    solution = sim.solve(design, throw, options, params)
+    params = ig.flight_parameters(design, throw, options)
+    solution = ig.solve(design, throw, options, params)
     return make_trajectory(design, throw, options, solution, params)
 
 
-def simulate(design, throw, options: sim.SimulationOptions | None = None) -> Trajectory:
-    """Simulate one flight (or a batch, under ``jax.vmap``): validated, jitted."""
-    options = sim.SimulationOptions() if options is None else options
+def simulate(design, throw, options: SimulationOptions | None = None) -> Trajectory:
+    """Simulate one flight (or a batch, under ``jax.vmap``) of ``design`` thrown as
+    ``throw`` with ``options`` (default: the time-accurate model): validated, jitted."""
+    options = SimulationOptions() if options is None else options
     check_inputs(design, throw, options)
     return _simulate(design, throw, options)

@@ -15,13 +15,17 @@ SLUG = 14.593902937206364  # kg (1 lbf s^2 / ft)
 POUND_MASS = 0.45359237  # kg
 GRAM = 0.001  # kg
 MPH = 0.44704  # m/s
+KILOMETRE_PER_HOUR = 1 / 3.6  # m/s
 DEGREE = math.pi / 180.0  # rad
+REVOLUTION = 2 * math.pi  # rad
 STANDARD_GRAVITY = 9.80665  # m/s^2
 SEA_LEVEL_AIR_DENSITY = 1.225  # kg/m^3 (ISA); the paper's 1.3755e-6 slug/in^3 is 1.2250
 
 LENGTH_UNITS = {"m": 1.0, "cm": CENTIMETRE, "mm": MILLIMETRE, "in": INCH, "ft": FOOT}
 MASS_UNITS = {"kg": 1.0, "g": GRAM, "slug": SLUG, "lbm": POUND_MASS}
 ANGLE_UNITS = {"rad": 1.0, "deg": DEGREE}
+SPEED_UNITS = {"m/s": 1.0, "mph": MPH, "km/h": KILOMETRE_PER_HOUR}
+RATE_UNITS = {"rad/s": 1.0, "rev/s": REVOLUTION}
 
 
 def _compound(numerator: dict[str, float], denominator: dict[str, float], power: int, sep: str):

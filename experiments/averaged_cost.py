@@ -4,7 +4,7 @@ The averaged model's default (12 blade elements, rtol 1e-6) is far more resolved
 its difference from the time-accurate model (metres on the paper's throw): this study
 prices the two knobs that would make it cheaper, blade elements per blade and the
 solver tolerance, against the time-accurate batch timed in the same run (the
-time-accurate / averaged target of issue 3 is 20x). For each setting: steps, the
+time-accurate / averaged target is 20x: README, Speed). For each setting: steps, the
 batched and single-flight cost, and the landing point's distance from the averaged
 model's own converged flight (6 elements a blade, rtol 1e-11), beside the
 time-accurate default's distance from its own converged flight.
@@ -26,7 +26,7 @@ import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
-from boomerang_jax import simulate as sim  # noqa: E402
+from boomerang_jax.options import SimulationOptions  # noqa: E402
 from boomerang_jax.plotting import write_json  # noqa: E402
 from boomerang_jax.throw import paper_throw  # noqa: E402
 from boomerang_jax.trajectory import simulate  # noqa: E402
@@ -61,11 +61,11 @@ def main():
         model: simulate(
             design,
             throw,
-            sim.SimulationOptions(model=model, rtol=1e-11, atol=1e-11, max_steps=200_000),
+            SimulationOptions(model=model, rtol=1e-11, atol=1e-11, max_steps=200_000),
         )
         for model in ("time-accurate", "averaged")
     }
-    time_accurate = sim.SimulationOptions()
+    time_accurate = SimulationOptions()
     ta_error, _ = landing_error(design, throw, time_accurate, converged["time-accurate"])
 
     calls, rows = {}, []
@@ -73,9 +73,7 @@ def main():
     jax.block_until_ready(run(design, throws))
     calls["time-accurate batch"] = lambda: run(design, throws)
     for n_per_blade, rtol in SETTINGS:
-        options = sim.SimulationOptions(
-            model="averaged", n_per_blade=n_per_blade, rtol=rtol, atol=rtol
-        )
+        options = SimulationOptions(model="averaged", n_per_blade=n_per_blade, rtol=rtol, atol=rtol)
         error, flight = landing_error(design, throw, options, converged["averaged"])
         label = f"{n_per_blade} per blade, rtol {rtol:g}"
         batch = benchmark.batched(options, throw)

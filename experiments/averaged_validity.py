@@ -55,13 +55,13 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
+from boomerang_jax.options import SimulationOptions  # noqa: E402
 from boomerang_jax.plotting import (  # noqa: E402
     experiment_output_dir,
     figure,
     save_figure,
     write_json,
 )
-from boomerang_jax.simulate import SimulationOptions  # noqa: E402
 from boomerang_jax.throw import Throw, paper_throw  # noqa: E402
 from boomerang_jax.trajectory import simulate  # noqa: E402
 from boomerang_jax.units import DEGREE  # noqa: E402
@@ -357,7 +357,7 @@ def threshold_sets(cases) -> dict:
 
 def library_score(cases) -> dict:
     """How the library's flag (min chi and spin-axis turn rate at the solver's nodes,
-    `boomerang_jax.trajectory.AVERAGING_MIN_CHI` / `AVERAGING_MAX_TURN`) classifies the
+    `boomerang_jax.models.spin_averaged.AVERAGING_MIN_CHI` / `AVERAGING_MAX_TURN`) classifies the
     real cases' flights, per tolerance on the landing gap."""
     rows = [r for c in cases if c["fit"] for r in c["rows"]]
     called = np.array([r["library_within_validity"] for r in rows])

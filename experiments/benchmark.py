@@ -34,10 +34,12 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
-from boomerang_jax import jsonio  # noqa: E402
-from boomerang_jax import simulate as sim  # noqa: E402
+from boomerang_jax import integrate, jsonio  # noqa: E402
+from boomerang_jax.models import SpinAveraged, TimeAccurate  # noqa: E402
+from boomerang_jax.options import SOLVERS, SimulationOptions  # noqa: E402
 from boomerang_jax.throw import paper_throw  # noqa: E402
 from boomerang_jax.trajectory import simulate  # noqa: E402
+from boomerang_jax.units import DEGREE  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 import scipy_reference  # noqa: E402
@@ -57,12 +59,12 @@ def interleaved_medians(functions, rounds, block=5):
     """Median wall time (s) of each of ``functions`` (a dict of zero-argument calls),
     timed in blocks taken in turn: per round, each function is called once untimed and
     then ``block`` times timed back to back (the block's median); the result is the
-    median over ``rounds`` rounds. The shared machine's speed drifts by tens of percent
-    over minutes, and taking the blocks in turn lets the drift touch all functions
+    median over ``rounds`` rounds. The shared machine's speed drifts over minutes
+    (README, Speed), and taking the blocks in turn lets the drift touch all functions
     alike, so ratios of these medians compare like with like; the calls within a block
-    run warm (timed in strict alternation, one call each in turn, both flights ran far
-    slower than back to back: each evicts the other's working set). Python's garbage
-    collector is off while timing, as in `timeit`."""
+    run warm, back to back (in strict alternation, one call each in turn, each call
+    would evict the other's working set). Python's garbage collector is off while
+    timing, as in `timeit`."""
     times = {name: [] for name in functions}
     gc.collect()
     gc.disable()
@@ -94,9 +96,9 @@ def scattered_throws(throw, n, seed=0):
         for x in (
             speed * (1 + 0.05 * rng.uniform(-1, 1, n)),
             spin * (1 + 0.05 * rng.uniform(-1, 1, n)),
-            inclination + np.radians(3.0) * rng.uniform(-1, 1, n),
-            elevation + np.radians(3.0) * rng.uniform(-1, 1, n),
-            aim + np.radians(3.0) * rng.uniform(-1, 1, n),
+            inclination + 3.0 * DEGREE * rng.uniform(-1, 1, n),
+            elevation + 3.0 * DEGREE * rng.uniform(-1, 1, n),
+            aim + 3.0 * DEGREE * rng.uniform(-1, 1, n),
         )
     )
 
@@ -129,13 +131,13 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
     import resource
 
     from boomerang_jax import montecarlo as mc
-    from boomerang_jax.designs import studies
+    from boomerang_jax import studies
 
     throw = studies.hand_throw(design)
     scatter = mc.realistic_scatter(throw, design)
     out = {}
     for model, key in [("averaged", "averaged"), ("time-accurate", "time_accurate")]:
-        options = sim.SimulationOptions(model=model)
+        options = SimulationOptions(model=model)
         mc.run(design, throw, scatter, chunk, jax.random.key(0), options, chunk=chunk)
         for n in sizes:
             seconds = statistics.median(
@@ -167,21 +169,18 @@ def kernel_costs(design, throw, evaluations=20000, batch=256):
 
     spread = 1 + 0.01 * jnp.linspace(-1.0, 1.0, batch)  # a batch of nearby states
     out = {}
-    for model, key, field in [
-        ("time-accurate", "time_accurate", sim.rigid_body_field),
-        ("averaged", "averaged", sim.gyroscope_field),
-    ]:
-        params = sim.flight_parameters(design, throw, sim.SimulationOptions(model=model))
-        y0 = sim.initial_state(throw, model)
-        call = lambda y, p, field=field: field(0.0, y, p)  # noqa: E731
+    for model, key in [(TimeAccurate(), "time_accurate"), (SpinAveraged(), "averaged")]:
+        params = integrate.flight_parameters(design, throw, SimulationOptions(model=model))
+        y0 = model.initial_state(throw)
+        call = lambda y, p, field=model.vector_field: field(0.0, y, p)  # noqa: E731
         out[f"{key}_field_us"] = per_call(call, y0, params, evaluations)
         ys = jax.tree_util.tree_map(lambda x: x * spread.reshape((-1,) + (1,) * x.ndim), y0)
         batched_call = jax.vmap(call, in_axes=(0, None))
         count = max(1, evaluations // 100)
         out[f"{key}_field_batched_us_per_throw"] = per_call(batched_call, ys, params, count) / batch
 
-    params = sim.flight_parameters(design, throw, sim.SimulationOptions())
-    term, y0, _ = sim.flat_problem(throw, "time-accurate")
+    params = integrate.flight_parameters(design, throw, SimulationOptions())
+    term, y0, _ = integrate.flat_problem(TimeAccurate(), throw)
     solver = solvers.Dopri5()
     f0 = solver.init(term, 0.0, 2e-3, y0, params)
 
@@ -203,7 +202,7 @@ def field_evaluations(options, steps):
     once at the start), plus the launch accelerations (`SimulationOptions.launch_count`).
     Checked once against a field that counts its calls, on both models' flights of the
     paper's throw."""
-    tableau = sim.SOLVERS[options.solver].tableau
+    tableau = SOLVERS[options.solver].tableau
     per_step = len(tableau.c) + (0 if tableau.fsal else 1)
     return per_step * steps + (1 if tableau.fsal else 0) + options.launch_count
 
@@ -216,7 +215,7 @@ def field_floors(results):
     loop, saving, events and outputs free could give."""
     out = {}
     for key in ("time_accurate", "averaged"):
-        options = sim.SimulationOptions(model=key.replace("_", "-"))
+        options = SimulationOptions(model=key.replace("_", "-"))
         n = field_evaluations(options, results[f"{key}_steps"])
         out[f"{key}_field_evaluations"] = n
         out[f"{key}_field_only_s_per_flight"] = n * results[f"{key}_field_us"] * 1e-6
@@ -254,7 +253,7 @@ def main():
     throws = scattered_throws(throw, args.batch)
     singles, batches = {}, {}  # compiled calls, timed below in turn
     for model, key in [("time-accurate", "time_accurate"), ("averaged", "averaged")]:
-        options = sim.SimulationOptions(model=model)
+        options = SimulationOptions(model=model)
 
         @eqx.filter_jit
         def single(design, throw, options=options):
@@ -299,7 +298,7 @@ def main():
                 results[f"{key}_grad{suffix}_s"] / results[f"{key}_forward_s"]
             )
 
-    inputs = scipy_reference.reference_inputs(design, throw, sim.SimulationOptions())
+    inputs = scipy_reference.reference_inputs(design, throw, SimulationOptions())
     scipy_times = []
     for _ in range(max(2, args.repeats // 2)):
         start = time.perf_counter()
@@ -322,10 +321,8 @@ def main():
         averaged_batched_s_per_flight=results["averaged_batched_s_per_flight"],
         grad_over_forward=results["time_accurate_grad_over_forward"],
         steps=results["time_accurate_steps"],
-        elements=int(
-            np.size(sim.flight_parameters(design, throw, sim.SimulationOptions()).elements.chord)
-        ),
-        rtol=sim.SimulationOptions().rtol,
+        elements=int(np.size(design.elements(SimulationOptions().n_per_blade).chord)),
+        rtol=SimulationOptions().rtol,
         scipy_over_batched_time_accurate=results["scipy_s_per_flight"]
         / results["time_accurate_batched_s_per_flight"],
         scipy_over_single_time_accurate=results["scipy_s_per_flight"]

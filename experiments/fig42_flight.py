@@ -30,6 +30,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from boomerang_jax import averaged_coefficients, load_design, theory  # noqa: E402
+from boomerang_jax.options import SimulationOptions  # noqa: E402
 from boomerang_jax.plotting import (  # noqa: E402
     experiment_output_dir,
     figure,
@@ -40,7 +41,6 @@ from boomerang_jax.plotting import (  # noqa: E402
     time_series,
     write_json,
 )
-from boomerang_jax.simulate import SimulationOptions  # noqa: E402
 from boomerang_jax.throw import paper_throw  # noqa: E402
 from boomerang_jax.trajectory import simulate  # noqa: E402
 from boomerang_jax.units import (  # noqa: E402
@@ -308,7 +308,10 @@ def main():
         },
         "options": "SimulationOptions(model=...) defaults",
         "flight_path_radius_eqn63": {
-            "inputs": "Table II mass, theta = 75 deg, design C_l0, reference area, rho = 1.225",
+            "inputs": (
+                "Table II mass, theta = 75 deg, design C_l0, reference area, "
+                f"rho = {SEA_LEVEL_AIR_DENSITY}"
+            ),
             "m": radius,
             "in": radius / INCH,
             "paper_in": PAPER_RP_IN,

@@ -1,6 +1,6 @@
 """An independent NumPy + SciPy implementation of the time-accurate BET-6DOF model.
 
-Two uses: a speed benchmark for `boomerang_jax.simulate.solve` and a correctness
+Two uses: a speed benchmark for `boomerang_jax.integrate.solve` and a correctness
 cross-check of it. The library is used only to build the inputs (blade elements, mass
 properties, release state) as plain NumPy arrays (`reference_inputs`); the vector field
 (`rhs`) is written from scratch in NumPy from the model's definition, not from the
@@ -97,16 +97,16 @@ def reference_inputs(design, throw, options) -> ReferenceInputs:
 
     Only a uniform wind is supported (the power-law profile is not reimplemented).
     """
-    from boomerang_jax import simulate
+    from boomerang_jax import integrate
 
     if throw.wind.profile != "uniform":
         raise ValueError(
             f"wind profile {throw.wind.profile!r} is not supported here (uniform only)"
         )
-    params = simulate.flight_parameters(design, throw, options)
-    el = params.elements
+    params = integrate.flight_parameters(design, throw, options)
+    el = design.elements(options.n_per_blade)
     release = throw.release_state()
-    airfoil = params.airfoil
+    airfoil = design.airfoil
     inertia = np.asarray(params.inertia, dtype=float)
     y0 = np.concatenate(
         [
@@ -152,7 +152,8 @@ def quaternion_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def _cross(a, b):
-    """``a x b`` for (..., 3) arrays (faster than `np.cross` on small arrays)."""
+    """``a x b`` for (..., 3) arrays, written out (`np.cross` has a large per-call
+    overhead on small arrays)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
@@ -308,12 +309,12 @@ def simulate_scipy(
 
 
 def library_flight(design, throw, options):
-    """The library's `simulate.solve` (jitted), its compile+run and run wall times."""
+    """The library's `integrate.solve` (jitted), its compile+run and run wall times."""
     import equinox as eqx
 
-    from boomerang_jax import simulate
+    from boomerang_jax import integrate
 
-    solve = eqx.filter_jit(simulate.solve)
+    solve = eqx.filter_jit(integrate.solve)
     start = time.perf_counter()
     sol = jax.block_until_ready(solve(design, throw, options))
     first = time.perf_counter() - start
@@ -332,8 +333,7 @@ def library_end_state(sol) -> np.ndarray:
 
 
 def main():
-    from boomerang_jax import load_design
-    from boomerang_jax.simulate import SimulationOptions
+    from boomerang_jax import SimulationOptions, load_design
     from boomerang_jax.throw import paper_throw
 
     design = load_design("vassberg_v")

@@ -79,14 +79,13 @@ def brute_force_alpha_averages(chi, n=1500):
     return onset.mean(), (c * onset * eta[None, :]).mean()
 
 
-def main():
-    out = experiment_output_dir("theory_table", __doc__.splitlines()[0])
-    rows = {}
-
-    # --- flight-path radius (Eqn 63; Sec. XII's arc) ------------------------------------
+def flight_path_radius_rows():
+    """Eqn 63's radius (Sec. XII's arc) against the paper; beside it the radius with the
+    real spin inertia (Eqn 63 assumes a disk's ``I33 = m R^2 / 2``). Returns the table
+    rows and the extra numbers."""
     theta = 75.0 * DEGREE
     r_p = theory.flight_path_radius(MASS, theta, CL0_3D, AREA, AIR_DENSITY) / INCH
-    rows["R_p, Eqn 63 (theta=75 deg, C_l0=0.262), in"] = paper_vs_ours(2783.0, r_p, 0.5, "in")
+    rows = {"R_p, Eqn 63 (theta=75 deg, C_l0=0.262), in": paper_vs_ours(2783.0, r_p, 0.5, "in")}
     cm_bar = CL0_3D * theory.basic_rolling_average(1.0)  # C_M = C_l0 chi / 3 at chi = 1
     r_p_real = theory.flight_path_radius_gyroscopic(
         SPIN_INERTIA, theta, 1.0, cm_bar, AREA, RADIUS, AIR_DENSITY
@@ -99,47 +98,65 @@ def main():
         "eqn63_implied_I33_slug_in2": disk_inertia / SLUG_IN2,
         "eqn63_implied_I33_over_table_II": disk_inertia / SPIN_INERTIA,
     }
+    return rows, extra
 
-    # --- equilibrium inclination and chi_min (Eqns 64-65) -----------------------------
-    rows["theta_0 at chi=0.85, Eqn 64/66, deg"] = paper_vs_ours(
-        71.6, theory.equilibrium_inclination(0.85) / DEGREE, 0.05, "deg"
-    )
-    rows["theta_1 at chi=3, Eqn 64, deg"] = paper_vs_ours(
-        25.9, theory.equilibrium_inclination(3.0) / DEGREE, 0.05, "deg"
-    )
-    rows["chi_min, Eqn 65"] = paper_vs_ours(0.707, theory.CHI_MIN, 0.0005)
+
+def inclination_rows():
+    """The equilibrium inclination (Eqns 64, 66) and ``chi_min`` (Eqn 65) against the
+    paper; and the inclination just below ``chi_min`` (NaN: no equilibrium)."""
+    rows = {
+        "theta_0 at chi=0.85, Eqn 64/66, deg": paper_vs_ours(
+            71.6, theory.equilibrium_inclination(0.85) / DEGREE, 0.05, "deg"
+        ),
+        "theta_1 at chi=3, Eqn 64, deg": paper_vs_ours(
+            25.9, theory.equilibrium_inclination(3.0) / DEGREE, 0.05, "deg"
+        ),
+        "chi_min, Eqn 65": paper_vs_ours(0.707, theory.CHI_MIN, 0.0005),
+    }
     below = float(theory.equilibrium_inclination(theory.CHI_MIN - 1e-6))
-    extra["theta_eq_just_below_chi_min"] = below  # NaN: no equilibrium
+    return rows, below
 
-    # --- the bounce (Eqns 20-22), V_1 = V_0 / 2 -----------------------------------------
+
+def bounce_rows():
+    """The bounce (Eqns 20-22) with ``V_1 = V_0 / 2`` against the paper."""
     spin_ratio = theory.bounce_spin_ratio(0.5, 0.85)
     chi_1 = theory.bounce_chi(0.5, 0.85)
-    rows["bounce omega_1/omega_0 (V_1=V_0/2), Eqn 21"] = paper_vs_ours(1.75, spin_ratio, 0.01)
-    rows["bounce chi_1/chi_0, Eqn 22"] = paper_vs_ours(3.5, chi_1 / 0.85, 0.05)
-    rows["bounce chi_1"] = paper_vs_ours(3.0, chi_1, 0.05)
+    return {
+        "bounce omega_1/omega_0 (V_1=V_0/2), Eqn 21": paper_vs_ours(1.75, spin_ratio, 0.01),
+        "bounce chi_1/chi_0, Eqn 22": paper_vs_ours(3.5, chi_1 / 0.85, 0.05),
+        "bounce chi_1": paper_vs_ours(3.0, chi_1, 0.05),
+    }
 
-    # --- launch conditions quoted in the text -------------------------------------------
-    rows["chi_0 of the 6DOF launch (88 rad/s, 60 mph), Sec. XII"] = paper_vs_ours(
-        1.0, 88.0 * RADIUS / (60 * MPH), 0.005
-    )
-    rows["chi of a 'typical throw' (60 mph, 10 Hz), Sec. IV"] = paper_vs_ours(
-        0.85,
-        2 * np.pi * 10.0 * RADIUS / (60 * MPH),
-        0.05,
-        reason="10 Hz at 60 mph is chi = 0.71; chi_0 = 0.85 (Eqn 18) needs 11.9 Hz: both are "
-        "the paper's 'about' figures",
-    )
 
-    # --- trim (Eqn 68) and the Sec. XI example -----------------------------------------
+def launch_rows():
+    """The tip-speed ratios of the launch conditions quoted in the text."""
+    return {
+        "chi_0 of the 6DOF launch (88 rad/s, 60 mph), Sec. XII": paper_vs_ours(
+            1.0, 88.0 * RADIUS / (60 * MPH), 0.005
+        ),
+        "chi of a 'typical throw' (60 mph, 10 Hz), Sec. IV": paper_vs_ours(
+            0.85,
+            2 * np.pi * 10.0 * RADIUS / (60 * MPH),
+            0.05,
+            reason="10 Hz at 60 mph is chi = 0.71; chi_0 = 0.85 (Eqn 18) needs 11.9 Hz: both "
+            "are the paper's 'about' figures",
+        ),
+    }
+
+
+def trim_rows():
+    """The trim ratio (Eqn 68) and the trim angle of the Sec. XI example (chi = 1.2,
+    theta = 70 deg) from the closed forms and from the planform, with both coefficient
+    sets (BET-3D, BET-2D), against the paper."""
     chi, theta = 1.2, 70.0 * DEGREE
     target = theory.trim_ratio(SPIN_INERTIA, MASS, RADIUS, theta, chi)
     with_sin = SPIN_INERTIA / (MASS * RADIUS**2) * jnp.sin(theta) * chi
-    rows["trim ratio C_M/C_L, chi=1.2 theta=70, Eqn 68"] = paper_vs_ours(
-        0.202,
-        target,
-        0.0005,
-        reason=f"Eqn 68 has sin^2(theta); the printed 0.202 is sin(theta): {float(with_sin):.4f}",
-    )
+    reason = f"Eqn 68 has sin^2(theta); the printed 0.202 is sin(theta): {float(with_sin):.4f}"
+    rows = {
+        "trim ratio C_M/C_L, chi=1.2 theta=70, Eqn 68": paper_vs_ours(
+            0.202, target, 0.0005, reason=reason
+        )
+    }
     for name in ("3d", "2d"):
         design = load_design("vassberg_v", name)
         airfoil = design.airfoil
@@ -150,39 +167,54 @@ def main():
 
         closed = theory.paper_coefficients(chi, airfoil.cl0, airfoil.cl_alpha)
         for model, f in (("closed form", closed), ("planform", planform)):
-            solution = theory.trim(f, target)
-            printed = theory.trim(f, 0.202)
             key = f"trim alpha, chi=1.2 theta=70, BET-{name.upper()} {model}, deg"
-            if model == "closed form":
-                # Eqn 70: for alpha >= 0 the ratio falls from a/c toward b/d, both > target.
-                a_c = float(closed(0.0)[1] / closed(0.0)[0])
-                b_d = float(theory.alpha_rolling_average(chi) / theory.alpha_lift_average(chi))
-                reason = (
-                    f"no trim: Eqns 44/57 give C_M/C_L = {a_c:.3f} at alpha = 0, falling only "
-                    f"to b/d = {b_d:.3f} as alpha -> inf (Eqn 70); for alpha < 0 it rises "
-                    f"until C_L = 0; 0.190 (or 0.202) is never reached"
-                )
-            else:
-                reason = (
-                    "the paper's 2.5 deg is read off its CFD curve (Fig 39); BET on the real "
-                    "planform (no wake, downwash or stall) trims higher"
-                )
-            row = paper_vs_ours(
-                2.5,
-                solution.alpha / DEGREE if solution.found else np.nan,
-                0.25,
-                "deg",
-                reason=reason,
-            )
-            row["found"] = bool(solution.found)
-            row["alpha_deg_at_printed_target_0.202"] = (
-                float(printed.alpha / DEGREE) if printed.found else None
-            )
-            if solution.found:
-                row["stability_slope_at_trim_per_rad"] = float(solution.ratio_slope)
-            rows[key] = row
+            rows[key] = trim_row(f, target, _trim_reason(model, closed, chi))
+    return rows
 
-    # --- dynamic stability (Eqns 70-73) --------------------------------------------------
+
+def _trim_reason(model, closed, chi):
+    """Why the ``model`` ("closed form" or "planform") trim angle differs from 2.5 deg."""
+    if model == "closed form":
+        # Eqn 70: for alpha >= 0 the ratio falls from a/c toward b/d, both > target.
+        a_c = float(closed(0.0)[1] / closed(0.0)[0])
+        b_d = float(theory.alpha_rolling_average(chi) / theory.alpha_lift_average(chi))
+        return (
+            f"no trim: Eqns 44/57 give C_M/C_L = {a_c:.3f} at alpha = 0, falling only "
+            f"to b/d = {b_d:.3f} as alpha -> inf (Eqn 70); for alpha < 0 it rises "
+            f"until C_L = 0; 0.190 (or 0.202) is never reached"
+        )
+    return (
+        "the paper's 2.5 deg is read off its CFD curve (Fig 39); BET on the real "
+        "planform (no wake, downwash or stall) trims higher"
+    )
+
+
+def trim_row(coefficients, target, reason):
+    """The trim angle of ``coefficients(alpha) -> (C_L, C_M)`` at ``target`` against the
+    paper's 2.5 deg; also the angle at the printed target 0.202 and the stability slope
+    (1/rad) at trim."""
+    solution = theory.trim(coefficients, target)
+    printed = theory.trim(coefficients, 0.202)
+    row = paper_vs_ours(
+        2.5,
+        solution.alpha / DEGREE if solution.found else np.nan,
+        0.25,
+        "deg",
+        reason=reason,
+    )
+    row["found"] = bool(solution.found)
+    row["alpha_deg_at_printed_target_0.202"] = (
+        float(printed.alpha / DEGREE) if printed.found else None
+    )
+    if solution.found:
+        row["stability_slope_at_trim_per_rad"] = float(solution.ratio_slope)
+    return row
+
+
+def dynamic_stability():
+    """Eqn 73's polynomial over chi (its minimum on chi >= 1 and on all chi >= 0), the
+    identity ``bc - ad = -C_l0 C_la chi^2 P(chi)`` (Eqns 70-73) and the autodiff
+    stability slope against Eqn 72."""
     chis = np.linspace(1.0, 10.0, 9001)
     poly = np.asarray(theory.stability_polynomial(chis))
     all_chi = np.linspace(0.0, 10.0, 100001)
@@ -196,7 +228,7 @@ def main():
         lambda x: theory.stability_slope(theory.paper_coefficients(x, cl0, cla), 0.02)
     )(jnp.asarray(chis[::500]))
     slope_eqn72 = theory.stability_slope_closed_form(chis[::500], 0.02, cl0, cla)
-    stability = {
+    return {
         "eqn73_min_over_chi_ge_1": poly.min(),
         "chi_at_min_over_chi_ge_1": chis[poly.argmin()],
         "eqn73_min_over_all_chi": poly_all.min(),
@@ -207,9 +239,9 @@ def main():
         "paper": "Eqn 73 'always holds true' for C_l0, C_la > 0 (chi >= 1)",
     }
 
-    # --- Eqns 43/44 and 56/57 against the exact Eqns 41/55 -------------------------------
-    approx = approximation_errors()
-    check_chis = (0.7, 0.85, 0.99, 1.0, 1.5, 3.0)
+
+def brute_force_checks(check_chis=(0.7, 0.85, 0.99, 1.0, 1.5, 3.0)):
+    """The exact Eqns 41 and 55 minus `brute_force_alpha_averages`, at ``check_chis``."""
     brute = {}
     for x in check_chis:
         lift, rolling = brute_force_alpha_averages(x)
@@ -217,6 +249,12 @@ def main():
             "lift_exact_minus_quadrature": float(theory.alpha_lift_average(x)) - lift,
             "rolling_exact_minus_quadrature": float(theory.alpha_rolling_average(x)) - rolling,
         }
+    return brute
+
+
+def plot_approximation_errors(approx, out):
+    """The relative error (%) of Eqns 43 and 56 over 0.7 <= chi < 1, written as
+    ``approximation_error.png`` in ``out``; returns the file name."""
     fig, ax = subplots(figsize=(7, 4.2))
     for name, label in (
         ("alpha_lift_average", "lift due to α: Eqn 43 vs Eqn 41"),
@@ -229,9 +267,13 @@ def main():
     ax.set_xlim(0.7, 1.0)
     ax.grid(alpha=0.3)
     ax.legend()
-    figure = save_figure(fig, out / "approximation_error.png").name
+    return save_figure(fig, out / "approximation_error.png").name
 
-    # --- mass properties from geometry against Table II ---------------------------------
+
+def mass_properties():
+    """The V-boomerang's mass properties computed from its geometry against Table II,
+    and Table II's own consistency (radius of gyration, density, volume). Returns the
+    per-quantity rows and the whole record."""
     design = load_design("vassberg_v")
     derived = design.derived_mass_properties()
     moments, axes = np.linalg.eigh(np.asarray(derived.inertia))
@@ -261,6 +303,14 @@ def main():
         "derived_cg_in": np.asarray(derived.cg) / INCH,
         "derived_inertia_planform_axes_slug_in2": np.asarray(derived.inertia) / SLUG_IN2,
         "planform_area_in2": paper_vs_ours(59.80, design.planform_area() / INCH**2, 0.05, "in^2"),
+    }
+    return mass_rows, mass | table_ii_consistency(density)
+
+
+def table_ii_consistency(density):
+    """Table II's printed radius of gyration, density and volume against its own mass
+    and I33 (``density``: the design's, kg/m^3)."""
+    return {
         "table_II_radius_of_gyration_from_its_m_and_I33": paper_vs_ours(
             5.078,
             np.sqrt(0.534 / 0.0207),
@@ -288,6 +338,69 @@ def main():
         ),
     }
 
+
+def _show(value):
+    return "-" if value is None or not np.isfinite(value) else f"{value:.5g}"
+
+
+def print_table(rows, extra, stability):
+    """Print the paper's values beside ours, the real-I33 radius and Eqn 73's minima."""
+    print("Vassberg (2012): printed values against ours")
+    print(f"  {'quantity':<58} {'paper':>8} {'ours':>10}  agrees")
+    for key, row in rows.items():
+        print(f"  {key:<58} {_show(row['paper']):>8} {_show(row['ours']):>10}  {row['agrees']}")
+        if not row["agrees"]:
+            print(f"      reason: {row['reason']}")
+        if "alpha_deg_at_printed_target_0.202" in row:
+            print(
+                f"      (at the printed 0.202: {_show(row['alpha_deg_at_printed_target_0.202'])})"
+            )
+    print(
+        f"  R_p with the real I33 = 0.534 slug in^2: {extra['R_p_real_spin_inertia_in']:.0f} in; "
+        f"Eqn 63 assumes I33 = m R^2/2 = {extra['eqn63_implied_I33_slug_in2']:.3f} slug in^2 "
+        f"({extra['eqn63_implied_I33_over_table_II']:.2f}x Table II)"
+    )
+    print(
+        f"  Eqn 73: min {stability['eqn73_min_over_chi_ge_1']:.4g} over chi >= 1 (at chi = "
+        f"{stability['chi_at_min_over_chi_ge_1']:.3f}); min "
+        f"{stability['eqn73_min_over_all_chi']:.4g} over all chi (at "
+        f"{stability['chi_at_min_over_all_chi']:.4f}): always positive"
+    )
+
+
+def print_checks(approx, brute, mass_rows, mass):
+    """Print the approximations' errors, the quadrature check and the mass properties."""
+    for name, e in approx.items():
+        print(
+            f"  {name}: approx - exact max abs {e['max_abs_error']:.3e}, max rel "
+            f"{100 * e['max_rel_error']:.3f}% (at chi = {e['chi_at_max_rel_error']:.3f})"
+        )
+    worst = max(abs(v) for b in brute.values() for v in b.values())
+    print(f"  exact Eqns 40/41, 54/55 vs brute-force double quadrature: max |diff| {worst:.1e}")
+    print("  mass properties from geometry vs Table II:")
+    for key, row in mass_rows.items():
+        print(
+            f"    {key:<20} Table II {row['paper']:<7g} ours {row['ours']:<8.4f} {row['unit']:<10}"
+            f"({100 * row['rel_diff']:+.1f}%)"
+        )
+    area = mass["planform_area_in2"]
+    print(f"    planform area {area['ours']:.2f} in^2 vs S_ref {area['paper']:.2f} in^2")
+    for key in ("table_II_density", "table_II_radius_of_gyration_from_its_m_and_I33"):
+        row = mass[key]
+        print(f"    {key}: printed {row['paper']}, ours {row['ours']:.5g}: {row['reason']}")
+
+
+def main():
+    out = experiment_output_dir("theory_table", __doc__.splitlines()[0])
+    rows, extra = flight_path_radius_rows()
+    inclination, extra["theta_eq_just_below_chi_min"] = inclination_rows()
+    rows |= inclination | bounce_rows() | launch_rows() | trim_rows()
+    stability = dynamic_stability()
+    approx = approximation_errors()
+    brute = brute_force_checks()
+    figure = plot_approximation_errors(approx, out)
+    mass_rows, mass = mass_properties()
+
     summary = {
         "reproduces": "Vassberg (2012) Secs IV, VII, VIII, XI, XII and Table II",
         "inputs": {
@@ -308,47 +421,8 @@ def main():
         "mass_properties": mass,
     }
     write_json(summary, out / "theory_table.json")
-
-    def show(value):
-        return "-" if value is None or not np.isfinite(value) else f"{value:.5g}"
-
-    print("Vassberg (2012): printed values against ours")
-    print(f"  {'quantity':<58} {'paper':>8} {'ours':>10}  agrees")
-    for key, row in rows.items():
-        print(f"  {key:<58} {show(row['paper']):>8} {show(row['ours']):>10}  {row['agrees']}")
-        if not row["agrees"]:
-            print(f"      reason: {row['reason']}")
-        if "alpha_deg_at_printed_target_0.202" in row:
-            print(f"      (at the printed 0.202: {show(row['alpha_deg_at_printed_target_0.202'])})")
-    print(
-        f"  R_p with the real I33 = 0.534 slug in^2: {extra['R_p_real_spin_inertia_in']:.0f} in; "
-        f"Eqn 63 assumes I33 = m R^2/2 = {extra['eqn63_implied_I33_slug_in2']:.3f} slug in^2 "
-        f"({extra['eqn63_implied_I33_over_table_II']:.2f}x Table II)"
-    )
-    print(
-        f"  Eqn 73: min {stability['eqn73_min_over_chi_ge_1']:.4g} over chi >= 1 (at chi = "
-        f"{stability['chi_at_min_over_chi_ge_1']:.3f}); min "
-        f"{stability['eqn73_min_over_all_chi']:.4g} over all chi (at "
-        f"{stability['chi_at_min_over_all_chi']:.4f}): always positive"
-    )
-    for name, e in approx.items():
-        print(
-            f"  {name}: approx - exact max abs {e['max_abs_error']:.3e}, max rel "
-            f"{100 * e['max_rel_error']:.3f}% (at chi = {e['chi_at_max_rel_error']:.3f})"
-        )
-    worst = max(abs(v) for b in brute.values() for v in b.values())
-    print(f"  exact Eqns 40/41, 54/55 vs brute-force double quadrature: max |diff| {worst:.1e}")
-    print("  mass properties from geometry vs Table II:")
-    for key, row in mass_rows.items():
-        print(
-            f"    {key:<20} Table II {row['paper']:<7g} ours {row['ours']:<8.4f} {row['unit']:<10}"
-            f"({100 * row['rel_diff']:+.1f}%)"
-        )
-    area = mass["planform_area_in2"]
-    print(f"    planform area {area['ours']:.2f} in^2 vs S_ref {area['paper']:.2f} in^2")
-    for key in ("table_II_density", "table_II_radius_of_gyration_from_its_m_and_I33"):
-        row = mass[key]
-        print(f"    {key}: printed {row['paper']}, ours {row['ours']:.5g}: {row['reason']}")
+    print_table(rows, extra, stability)
+    print_checks(approx, brute, mass_rows, mass)
     print(f"wrote {figure} and theory_table.json to {out}")
 
 

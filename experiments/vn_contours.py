@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import Circle, FancyArrowPatch  # noqa: E402
 
+from boomerang_jax.objectives import circle_fit  # noqa: E402
 from boomerang_jax.plotting import (  # noqa: E402
     experiment_output_dir,
     save_figure,
@@ -43,15 +44,98 @@ def onset_speed(x, y, chi):
 
 
 def fit_circle(points):
-    """Least-squares (Kasa) circle through ``points`` ``(n, 2)``: centre, radius, and the
-    largest distance of a point from it."""
-    x, y = points[:, 0], points[:, 1]
-    design = np.stack([x, y, np.ones_like(x)], -1)
-    (d, e, f), *_ = np.linalg.lstsq(design, -(x * x + y * y), rcond=None)
-    centre = np.array([-d / 2, -e / 2])
-    radius = np.sqrt(centre @ centre - f)
+    """The least-squares (Kasa) circle through ``points`` ``(n, 2)``, equally weighted
+    (`boomerang_jax.objectives.circle_fit`): centre, radius, and the largest distance of
+    a point from it."""
+    centre, radius = circle_fit(jnp.asarray(points), jnp.ones(len(points)))
+    centre, radius = np.asarray(centre), float(radius)
     deviation = np.max(np.abs(np.linalg.norm(points - centre, axis=-1) - radius))
     return centre, radius, deviation
+
+
+def zero_contour_record(zero, x, y, vn, chi, number):
+    """The circle fitted to the drawn ``V_n = 0`` contour ``zero`` (its vertices away from
+    the disk rim, where the grid clips it) against the paper's, and the reversed-flow
+    region of ``vn`` on the grid ``(x, y)``. Returns the JSON record, centre and radius."""
+    points = np.concatenate([p.vertices for p in zero.get_paths() if len(p.vertices)])
+    points = points[np.hypot(points[:, 0], points[:, 1]) < 0.99]
+    centre, radius, deviation = fit_circle(points)
+    inside = np.isfinite(vn)
+    reversed_flow = inside & (vn < 0)
+    record = {
+        "figure": number,
+        "chi": chi,
+        "zero_contour_fit": {
+            "n_vertices": len(points),
+            "centre_over_R": centre,
+            "diameter_over_R": 2 * radius,
+            "max_distance_from_circle_over_R": deviation,
+        },
+        "paper_diameter_over_R": 1.0 / chi,
+        "paper_centre_over_R": [0.0, -0.5 / chi],
+        "diameter_relative_error": 2 * radius * chi - 1.0,
+        "reversed_flow_area_fraction": reversed_flow.sum() / inside.sum(),
+        "reversed_flow_area_fraction_circle": (
+            1.0 / (4 * chi * chi) if chi >= 1.0 else None
+        ),  # the whole circle lies in the disk only for chi >= 1
+        "reversed_flow_max_y_over_R": float(y[reversed_flow].max()),
+        "vn_over_v_range": [np.nanmin(vn), np.nanmax(vn)],
+    }
+    assert y[reversed_flow].max() <= 0.0  # only for 90 <= psi <= 270 deg (y <= 0)
+    return record, centre, radius
+
+
+def decorate_disk(ax, chi, number, centre, radius):
+    """The fitted centre, title, azimuth labels, freestream and spin arrows, and the
+    fitted diameter against ``1/chi``, on one disk panel."""
+    ax.plot(*centre, "k+", ms=8)
+    ax.set_title(f"Fig. {number}: $V_n/V$ over the disk, $\\chi$ = {chi:g}")
+    ax.set_xlabel("x/R")
+    ax.set_ylabel("y/R")
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.3, 1.3)
+    ax.set_ylim(-1.3, 1.3)
+    for psi_deg, (px, py), ha, va in [
+        (0, (0, 1.02), "center", "bottom"),
+        (90, (-1.02, 0), "right", "center"),
+        (180, (0, -1.02), "center", "top"),
+        (270, (1.02, 0), "left", "center"),
+    ]:
+        ax.text(px, py, f"$\\psi$={psi_deg}°", ha=ha, va=va, fontsize=8)
+    ax.add_patch(FancyArrowPatch((-1.25, 1.12), (-0.8, 1.12), arrowstyle="-|>", mutation_scale=14))
+    ax.text(-1.02, 1.16, "$V$", ha="center", va="bottom")
+    ax.add_patch(
+        FancyArrowPatch(
+            (1.15, 0.75),
+            (0.75, 1.15),
+            connectionstyle="arc3,rad=0.3",
+            arrowstyle="-|>",
+            mutation_scale=12,
+        )
+    )
+    ax.text(1.12, 1.12, "$\\omega$", ha="center", va="center")
+    ax.text(
+        0.5,
+        0.015,
+        f"$V_n$ = 0: circle, diameter {2 * radius:.4f} R (1/$\\chi$ = {1 / chi:.4f} R)",
+        transform=ax.transAxes,
+        ha="center",
+        fontsize=8,
+    )
+
+
+def print_results(results):
+    """One line per chi: the fitted circle against ``1/chi`` and the reversed-flow area."""
+    print("V_n/V = cos(psi) + chi eta (Figs 8-10): the V_n = 0 contour against 1/chi")
+    for key, r in results.items():
+        fit = r["zero_contour_fit"]
+        print(
+            f"  {key}: fitted diameter {fit['diameter_over_R']:.5f} R vs 1/chi "
+            f"{r['paper_diameter_over_R']:.5f} R; centre ({fit['centre_over_R'][0]:+.5f}, "
+            f"{fit['centre_over_R'][1]:+.5f}) R; max deviation "
+            f"{fit['max_distance_from_circle_over_R']:.1e} R; reversed-flow area "
+            f"{r['reversed_flow_area_fraction']:.4f} of the disk"
+        )
 
 
 def main():
@@ -69,70 +153,8 @@ def main():
         ax.contour(x, y, vn, levels=levels[::4], colors="0.3", linewidths=0.4)
         zero = ax.contour(x, y, vn, levels=[0.0], colors="k", linewidths=2.0)
         ax.add_patch(Circle((0, 0), 1.0, fill=False, color="k", lw=1.0))
-
-        # The drawn V_n = 0 contour, away from the disk rim (where the grid clips it).
-        points = np.concatenate([p.vertices for p in zero.get_paths() if len(p.vertices)])
-        points = points[np.hypot(points[:, 0], points[:, 1]) < 0.99]
-        centre, radius, deviation = fit_circle(points)
-        inside = np.isfinite(vn)
-        reversed_flow = inside & (vn < 0)
-        results[f"chi={chi:g}"] = {
-            "figure": number,
-            "chi": chi,
-            "zero_contour_fit": {
-                "n_vertices": len(points),
-                "centre_over_R": centre,
-                "diameter_over_R": 2 * radius,
-                "max_distance_from_circle_over_R": deviation,
-            },
-            "paper_diameter_over_R": 1.0 / chi,
-            "paper_centre_over_R": [0.0, -0.5 / chi],
-            "diameter_relative_error": 2 * radius * chi - 1.0,
-            "reversed_flow_area_fraction": reversed_flow.sum() / inside.sum(),
-            "reversed_flow_area_fraction_circle": (
-                1.0 / (4 * chi * chi) if chi >= 1.0 else None
-            ),  # the whole circle lies in the disk only for chi >= 1
-            "reversed_flow_max_y_over_R": float(y[reversed_flow].max()),
-            "vn_over_v_range": [np.nanmin(vn), np.nanmax(vn)],
-        }
-        assert y[reversed_flow].max() <= 0.0  # only for 90 <= psi <= 270 deg (y <= 0)
-
-        ax.plot(*centre, "k+", ms=8)
-        ax.set_title(f"Fig. {number}: $V_n/V$ over the disk, $\\chi$ = {chi:g}")
-        ax.set_xlabel("x/R")
-        ax.set_ylabel("y/R")
-        ax.set_aspect("equal")
-        ax.set_xlim(-1.3, 1.3)
-        ax.set_ylim(-1.3, 1.3)
-        for psi_deg, (px, py), ha, va in [
-            (0, (0, 1.02), "center", "bottom"),
-            (90, (-1.02, 0), "right", "center"),
-            (180, (0, -1.02), "center", "top"),
-            (270, (1.02, 0), "left", "center"),
-        ]:
-            ax.text(px, py, f"$\\psi$={psi_deg}°", ha=ha, va=va, fontsize=8)
-        ax.add_patch(
-            FancyArrowPatch((-1.25, 1.12), (-0.8, 1.12), arrowstyle="-|>", mutation_scale=14)
-        )
-        ax.text(-1.02, 1.16, "$V$", ha="center", va="bottom")
-        ax.add_patch(
-            FancyArrowPatch(
-                (1.15, 0.75),
-                (0.75, 1.15),
-                connectionstyle="arc3,rad=0.3",
-                arrowstyle="-|>",
-                mutation_scale=12,
-            )
-        )
-        ax.text(1.12, 1.12, "$\\omega$", ha="center", va="center")
-        ax.text(
-            0.5,
-            0.015,
-            f"$V_n$ = 0: circle, diameter {2 * radius:.4f} R (1/$\\chi$ = {1 / chi:.4f} R)",
-            transform=ax.transAxes,
-            ha="center",
-            fontsize=8,
-        )
+        results[f"chi={chi:g}"], centre, radius = zero_contour_record(zero, x, y, vn, chi, number)
+        decorate_disk(ax, chi, number, centre, radius)
     bar = fig.colorbar(
         filled, ax=axes, shrink=0.8, fraction=0.025, pad=0.02, ticks=np.arange(-1.0, 2.51, 0.5)
     )
@@ -146,16 +168,7 @@ def main():
         "cases": results,
     }
     write_json(summary, out / "vn_contours.json")
-    print("V_n/V = cos(psi) + chi eta (Figs 8-10): the V_n = 0 contour against 1/chi")
-    for key, r in results.items():
-        fit = r["zero_contour_fit"]
-        print(
-            f"  {key}: fitted diameter {fit['diameter_over_R']:.5f} R vs 1/chi "
-            f"{r['paper_diameter_over_R']:.5f} R; centre ({fit['centre_over_R'][0]:+.5f}, "
-            f"{fit['centre_over_R'][1]:+.5f}) R; max deviation "
-            f"{fit['max_distance_from_circle_over_R']:.1e} R; reversed-flow area "
-            f"{r['reversed_flow_area_fraction']:.4f} of the disk"
-        )
+    print_results(results)
     print(f"wrote {figure} and {out / 'vn_contours.json'}")
 
 

@@ -14,8 +14,8 @@ import pytest
 
 import boomerang_jax as bj
 from boomerang_jax import montecarlo as mc
-from boomerang_jax.designs import studies
-from boomerang_jax.simulate import SimulationOptions
+from boomerang_jax import studies
+from boomerang_jax.options import SimulationOptions
 from boomerang_jax.throw import THROW_RANGES, Throw, throw_violations
 from boomerang_jax.trajectory import simulate
 from boomerang_jax.units import DEGREE
@@ -192,7 +192,7 @@ def test_invalid_throws_are_counted_not_flown(setup, tmp_path, monkeypatch):
     for name in ("catch_error", "flight_time", "max_distance", "max_height"):
         assert np.all(np.isnan(o[name][expected])) and np.all(np.isfinite(o[name][~expected]))
     assert np.all(np.isnan(o["end_position"][expected]))
-    assert np.all(o["status"][expected] == mc.INVALID_STATUS)
+    assert np.all(o["status"][expected] == bj.Status.INVALID_THROW)
 
     summary = mc.summarise(result, catch_radius=3.0)
     invalid = int(expected.sum())

@@ -10,10 +10,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from boomerang_jax import simulate as sim
+import boomerang_jax as bj
+from boomerang_jax import models
 from boomerang_jax.cli import main
 from boomerang_jax.throw import paper_throw
-from boomerang_jax.trajectory import STATUS, simulate
+from boomerang_jax.trajectory import simulate
+
+MODEL_NAMES = tuple(models.MODELS)
 
 
 def _strict_json(text):
@@ -69,13 +72,13 @@ def test_json_is_strict_where_numbers_are_undefined(capsys):
     assert result["landing_point_m"] == [None, None, None]
 
 
-@pytest.mark.parametrize("model", sim.MODELS)
+@pytest.mark.parametrize("model", MODEL_NAMES)
 def test_outcomes_do_not_depend_on_t_max(vassberg, model):
     """The outcomes come from the solver's own steps, so a t_max of 30 s and of 10^4 s
     (whose save grid is 300 times coarser) give the same flight to rounding."""
     throw = paper_throw(vassberg)
     flights = [
-        simulate(vassberg, throw, sim.SimulationOptions(model=model, t_max=t_max))
+        simulate(vassberg, throw, bj.SimulationOptions(model=model, t_max=t_max))
         for t_max in (30.0, 1e4)
     ]
     names = ["flight_time", "max_height", "max_height_time", "max_distance",
@@ -134,8 +137,8 @@ def test_random_designs_and_throws_give_no_nan_and_flag_every_failure(vassberg):
         return design, throw
 
     names = ["flight_time", "max_height", "max_distance", "closest_approach", "catch_error"]
-    for model in sim.MODELS:
-        options = sim.SimulationOptions(model=model, t_max=12.0)
+    for model in MODEL_NAMES:
+        options = bj.SimulationOptions(model=model, t_max=12.0)
 
         def outcome_sum(x, options=options):
             flight = simulate(*build(x), options)
@@ -146,7 +149,7 @@ def test_random_designs_and_throws_give_no_nan_and_flag_every_failure(vassberg):
         status = np.asarray(flights.status).astype(int)
         success = np.asarray(flights.succeeded)
         np.testing.assert_array_equal(success, status <= 1)
-        assert set(status) <= set(range(len(STATUS)))
+        assert set(status) <= {int(s) for s in bj.Status if s != bj.Status.INVALID_THROW}
         for name in names:
             values = np.asarray(getattr(flights, name))
             assert np.all(np.isfinite(values[success])), (model, name)

@@ -11,19 +11,17 @@ import numpy as np
 import pytest
 
 import boomerang_jax as bj
-from boomerang_jax import cli
+from boomerang_jax import cli, studies
 from boomerang_jax import objectives as obj
 from boomerang_jax import optimize as opt
-from boomerang_jax import simulate as sim
 from boomerang_jax.design_io import load_design, save_design
-from boomerang_jax.designs import studies
 from boomerang_jax.parameters import DesignSpace, Variable, validated
 from boomerang_jax.section import SectionModel, form_factor
 from boomerang_jax.throw import paper_throw
 from boomerang_jax.trajectory import simulate
 from boomerang_jax.validation import DesignError
 
-ACCURATE = sim.SimulationOptions(model="averaged", solver="tsit5", rtol=1e-10, atol=1e-10)
+ACCURATE = bj.SimulationOptions(model="averaged", solver="tsit5", rtol=1e-10, atol=1e-10)
 # A returning flight of the redesign study's space (SI: thickness ratio, camber, root chord,
 # inclination, elevation, chi, angle of attack, aim), found by its random screen.
 RETURNING = jnp.array([0.0971, 0.0755, 0.0604, 0.8387, 0.5388, 1.45, -0.1455, 0.9148])
@@ -244,7 +242,7 @@ def test_optimised_flight_is_reproduced_by_boomerang_simulate(redesign_space, tm
     space = DesignSpace(
         (Variable("elevation", 20, 45, "deg"), Variable("chi", 1.0, 1.8)), design, throw
     )
-    options = sim.SimulationOptions(model="averaged")
+    options = bj.SimulationOptions(model="averaged")
     problem = opt.Problem(space, lambda d, t: (simulate(d, t, options).catch_error, {}))
     result = opt.bfgs(problem, iterations=8)
     assert result.objective < result.history.objective[0]
@@ -379,13 +377,14 @@ def test_every_stage_of_a_study_runs_iterations(monkeypatch, study, expected):
 
         return run
 
-    fake = dataclasses.make_dataclass("Opt", ["Problem", "bfgs", "adam", "_constraint_names",
-                                              "_lagrangian"])  # fmt: skip
-    monkeypatch.setattr(studies, "opt", fake(
-        opt.Problem, optimiser("bfgs"), optimiser("adam"), lambda problem: (),
-        lambda problem, z, multipliers, mu: (jnp.sum(z**2), None),
-    ))  # fmt: skip
-    monkeypatch.setattr(studies, "screen", lambda p, samples, seed=0: (p.space.initial(), [0.0]))
+    fake = dataclasses.make_dataclass("Opt", ["Problem", "bfgs", "adam", "penalised_loss"])
+    fake_opt = fake(
+        opt.Problem, optimiser("bfgs"), optimiser("adam"),
+        lambda problem, mu=10.0: lambda z: jnp.sum(z**2),
+    )  # fmt: skip
+    for module in (studies.redesign, studies.joint, studies.robust):
+        monkeypatch.setattr(module, "opt", fake_opt)
+        monkeypatch.setattr(module, "screen", lambda p, samples, seed=0: (p.space.initial(), [0]))
     with pytest.raises(_Stop):
         studies.STUDIES[study](progress=False, iterations=2)
     assert calls == expected

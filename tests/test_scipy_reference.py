@@ -13,8 +13,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from boomerang_jax import simulate
-from boomerang_jax.throw import RigidBodyState, Throw, paper_throw
+from boomerang_jax import integrate
+from boomerang_jax.models import RigidBodyState, TimeAccurate
+from boomerang_jax.options import SimulationOptions
+from boomerang_jax.throw import Throw, paper_throw
 from boomerang_jax.units import DEGREE
 
 sys.path.insert(0, str(Path(__file__).parent.parent / "experiments"))
@@ -46,7 +48,7 @@ def _flat(state):
 
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade", "vassberg_v_left"])
 def test_vector_field_matches(cases, name):
-    """The NumPy field equals `simulate.rigid_body_field` at arbitrary states.
+    """The NumPy field equals `TimeAccurate.vector_field` at arbitrary states.
 
     With the library's basis expansion (``library_basis``) to round-off; with the
     smoothed formula as written (the default) to the O(abs_eps^2) gap of the in-plane
@@ -55,10 +57,10 @@ def test_vector_field_matches(cases, name):
     """
     design = cases[name]
     throw = _throw(name.removesuffix("_left"), design)
-    options = simulate.SimulationOptions(t_max=T_MAX)
+    options = SimulationOptions(t_max=T_MAX)
     inputs = ref.reference_inputs(design, throw, options)
-    params = simulate.flight_parameters(design, throw, options)
-    field = eqx.filter_jit(simulate.rigid_body_field)
+    params = integrate.flight_parameters(design, throw, options)
+    field = eqx.filter_jit(TimeAccurate().vector_field)
     rng = np.random.default_rng(0)
     states = [inputs.y0]
     for _ in range(8):
@@ -93,8 +95,8 @@ def test_short_flight_matches(cases, name):
     """
     design = cases[name]
     throw = _throw(name, design)
-    options = simulate.SimulationOptions(t_max=T_MAX, rtol=TOL, atol=TOL)
-    sol = simulate.solve(design, throw, options)
+    options = SimulationOptions(t_max=T_MAX, rtol=TOL, atol=TOL)
+    sol = integrate.solve(design, throw, options)
     assert not any(bool(m) for m in sol.event_mask), "the short flight must not reach the ground"
     lib = _flat(sol.end_state)
     inputs = ref.reference_inputs(design, throw, options)

@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 
 import boomerang_jax as bj
-from boomerang_jax import rotations, theory
-from boomerang_jax import simulate as sim
+from boomerang_jax import integrate, models, rotations, theory
 from boomerang_jax.averaging import averaged_loads
+from boomerang_jax.models.spin_averaged import disk_frame
 from boomerang_jax.throw import Throw, horizontal_wind, paper_throw
 from boomerang_jax.trajectory import simulate
-from boomerang_jax.units import DEGREE
+from boomerang_jax.units import DEGREE, STANDARD_GRAVITY
+
+MODEL_NAMES = tuple(models.MODELS)
 
 TIGHT = dict(rtol=1e-10, atol=1e-10, max_steps=40000)
 
@@ -29,8 +31,8 @@ def paper(vassberg):
 def paper_flights(paper):
     design, throw = paper
     return {
-        model: simulate(design, throw, sim.SimulationOptions(model=model, launch_revolutions=1))
-        for model in sim.MODELS
+        model: simulate(design, throw, bj.SimulationOptions(model=model, launch_revolutions=1))
+        for model in MODEL_NAMES
     }
 
 
@@ -39,12 +41,12 @@ def test_drag_free_projectile_matches_the_closed_form(vassberg):
     throw = Throw(
         speed=20.0, spin=60.0, elevation=40 * DEGREE, aim=30 * DEGREE, inclination=70 * DEGREE
     )
-    for model in sim.MODELS:
+    for model in MODEL_NAMES:
         flight = simulate(
-            vassberg, throw, sim.SimulationOptions(model=model, air_density=0.0, **TIGHT)
+            vassberg, throw, bj.SimulationOptions(model=model, air_density=0.0, **TIGHT)
         )
         v0 = throw.release_state().velocity
-        g = sim.STANDARD_GRAVITY
+        g = STANDARD_GRAVITY
         t_land = 2 * v0[2] / g
         np.testing.assert_allclose(flight.flight_time, t_land, rtol=1e-9)
         np.testing.assert_allclose(flight.landing_point[:2], v0[:2] * t_land, rtol=1e-9)
@@ -60,9 +62,9 @@ def test_torque_free_body_conserves_energy_and_angular_momentum(vassberg):
     conserves its rotational energy and earth-frame angular momentum."""
     design = eqx.tree_at(lambda d: d.mass_override, vassberg, None)
     throw = Throw(speed=20.0, spin=80.0, elevation=30 * DEGREE, inclination=75 * DEGREE)
-    options = sim.SimulationOptions(air_density=0.0, t_max=3.0, **TIGHT)
-    params = sim.flight_parameters(design, throw, options)
-    solution = sim.solve(design, throw, options, params)
+    options = bj.SimulationOptions(air_density=0.0, t_max=3.0, **TIGHT)
+    params = integrate.flight_parameters(design, throw, options)
+    solution = integrate.solve(design, throw, options, params)
     ok = jnp.isfinite(solution.grid_times)
     states = jax.tree_util.tree_map(lambda x: x[ok], solution.grid_states)
     inertia = params.inertia
@@ -98,21 +100,22 @@ def test_symmetric_top_precesses_at_eqn_13(idealised):
         rtol=0.05,
     )
     throw = Throw(speed=1.0, spin=1.0, elevation=10 * DEGREE, release_height=5.0)
-    options = sim.SimulationOptions(air_density=0.0, gravity=0.0, t_max=2.0, **TIGHT)
+    options = bj.SimulationOptions(air_density=0.0, gravity=0.0, t_max=2.0, **TIGHT)
 
     def top_torque(t, y):
         b3 = rotations.quat_to_matrix(y.quaternion / jnp.linalg.norm(y.quaternion))[:, 2]
         return k * jnp.cross(jnp.array([0.0, 0.0, 1.0]), b3)
 
     params = dataclasses.replace(
-        sim.flight_parameters(design, throw, options), external_moment=top_torque
+        integrate.flight_parameters(design, throw, options), external_moment=top_torque
     )
     q0 = rotations.quat_from_euler(0.0, theta, 0.0)
     w0 = rotations.body_rates_from_euler_rates(theta, 0.0, phi_dot, 0.0, psi_dot)
-    y0 = sim.RigidBodyState(jnp.array([0.0, 0.0, 5.0]), jnp.zeros(3), q0, w0)
+    y0 = models.RigidBodyState(jnp.array([0.0, 0.0, 5.0]), jnp.zeros(3), q0, w0)
     ts = jnp.linspace(0.0, 2.0, 201)
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(sim.rigid_body_field), dfx.Tsit5(), 0.0, 2.0, 1e-4, y0, args=params,
+        dfx.ODETerm(models.TimeAccurate().vector_field), dfx.Tsit5(), 0.0, 2.0, 1e-4, y0,
+        args=params,
         saveat=dfx.SaveAt(ts=ts), max_steps=100000,
         stepsize_controller=dfx.PIDController(rtol=1e-10, atol=1e-10),
     )  # fmt: skip
@@ -124,21 +127,21 @@ def test_symmetric_top_precesses_at_eqn_13(idealised):
 def _eqn60_curvature(design, throw, options):
     """Time-accurate launch curvature and, at the same states, the Eqn 60 balance
     L_h = m V_h^2 / R of the revolution-averaged force (its horizontal, sideways part)."""
-    params = sim.flight_parameters(design, throw, options)
-    states = sim.solve(design, throw, options, params).launch_states
+    params = integrate.flight_parameters(design, throw, options)
+    states = integrate.solve(design, throw, options, params).launch_states
 
     def eqn60(state):
         body_to_earth = rotations.quat_to_matrix(
             state.quaternion / jnp.linalg.norm(state.quaternion)
         )
-        d1, d2, d3, speed, upflow = sim.disk_frame(
+        d1, d2, d3, speed, upflow = disk_frame(
             body_to_earth[:, 2], state.velocity - throw.wind.velocity
         )
         omega = body_to_earth @ state.omega
         transverse = jnp.stack([jnp.dot(omega, d1), jnp.dot(omega, d2)])
         loads = averaged_loads(
-            params.elements,
-            params.airfoil,
+            design.elements(options.n_per_blade),
+            design.airfoil,
             speed,
             upflow,
             jnp.dot(omega, d3),
@@ -166,7 +169,7 @@ def test_fig42_throw_curves_left_into_the_wind_at_the_eqn_60_rate(paper, paper_f
     # crosswind first drifts it a few mm downwind.)
     one_second = jnp.nanargmin(jnp.abs(flight.times - 1.0))
     assert flight.position[one_second, 0] < -1.0 and flight.launch_curvature > 0
-    options = sim.SimulationOptions(launch_revolutions=1)
+    options = bj.SimulationOptions(launch_revolutions=1)
     measured, balance = _eqn60_curvature(design, throw, options)
     props, ref = design.mass_properties(), design.reference_quantities()
     rp = theory.flight_path_radius(
@@ -247,7 +250,7 @@ GRADIENT_LEAVES = [
 ]
 
 
-@pytest.mark.parametrize("model", sim.MODELS)
+@pytest.mark.parametrize("model", MODEL_NAMES)
 def test_outcome_gradients_match_finite_differences(paper, model):
     """Landing point, flight time, max height, closest approach: reverse mode (every step
     checkpointed) against central differences (1e-3 relative). Tsit5: with Dopri5 the
@@ -259,7 +262,7 @@ def test_outcome_gradients_match_finite_differences(paper, model):
     rtol 1e-12, so that model is checked at 1e-12."""
     design, throw = paper
     tolerance = TIGHT if model == "averaged" else dict(rtol=1e-12, atol=1e-12, max_steps=100000)
-    options = sim.SimulationOptions(model=model, solver="tsit5", **tolerance)
+    options = bj.SimulationOptions(model=model, solver="tsit5", **tolerance)
     _check_gradients(_outcomes(options), design, throw, GRADIENT_LEAVES, 1e-3)
 
 
@@ -270,7 +273,7 @@ def test_default_solver_gradients_match_tsit5(paper):
     design, throw = paper
     jacobians = [
         eqx.filter_jit(
-            jax.jacrev(_outcomes(sim.SimulationOptions(solver=s, **TIGHT)), argnums=(0, 1))
+            jax.jacrev(_outcomes(bj.SimulationOptions(solver=s, **TIGHT)), argnums=(0, 1))
         )(design, throw)
         for s in ("dopri5", "tsit5")
     ]
@@ -282,7 +285,7 @@ def test_default_solver_gradients_match_tsit5(paper):
 def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
     """Every outcome's gradient is finite, for releases from the ground and from the
     catch point itself (where the distance to it starts at exactly 0)."""
-    options = sim.SimulationOptions(model="averaged")
+    options = bj.SimulationOptions(model="averaged")
     speeds = jnp.array([18.0, 25.0, 32.0])
     inclinations = jnp.array([60.0, 72.0, 85.0]) * DEGREE
     elevations = jnp.array([5.0, 15.0, 30.0]) * DEGREE
@@ -310,10 +313,10 @@ def _caught_flight_options(design, throw, model):
     """Options with a catch sphere (4 m: an event is seen only where its sign changes
     between step ends, and the averaged model's steps are 0.1-0.2 s long) placed 0.5 m
     off the path 1.5 s after release, so the flight ends by entering it."""
-    flight = simulate(design, throw, sim.SimulationOptions(model=model))
+    flight = simulate(design, throw, bj.SimulationOptions(model=model))
     k = int(jnp.nanargmin(jnp.abs(flight.times - 1.5)))
     point = flight.position[k] + jnp.array([0.5, 0.0, 0.0])
-    return sim.SimulationOptions(model=model, catch=True, catch_point=point, catch_radius=4.0)
+    return bj.SimulationOptions(model=model, catch=True, catch_point=point, catch_radius=4.0)
 
 
 def _leaf_at(tree, path):
@@ -360,7 +363,7 @@ def test_replay_adjoint_under_vmap_equals_diffraxs(vassberg):
     speeds = jnp.array([18.0, 26.0])
 
     def gradients(adjoint):
-        options = sim.SimulationOptions(t_max=0.5, n_save=201, adjoint=adjoint)
+        options = bj.SimulationOptions(t_max=0.5, n_save=201, adjoint=adjoint)
 
         def height(speed):
             throw = Throw(speed=speed, spin=80.0, elevation=0.3)
@@ -371,9 +374,9 @@ def test_replay_adjoint_under_vmap_equals_diffraxs(vassberg):
     np.testing.assert_allclose(gradients("replay"), gradients("checkpointed"), rtol=1e-9)
 
 
-@pytest.mark.parametrize("model", sim.MODELS)
+@pytest.mark.parametrize("model", MODEL_NAMES)
 def test_vmap_over_throws_equals_a_loop(vassberg, model):
-    options = sim.SimulationOptions(model=model, t_max=1.5, rtol=1e-9, atol=1e-9)
+    options = bj.SimulationOptions(model=model, t_max=1.5, rtol=1e-9, atol=1e-9)
     speeds = jnp.array([18.0, 24.0, 30.0])
     aims = jnp.array([0.0, 1.0, 2.0])
 
@@ -392,9 +395,9 @@ def test_vmap_over_throws_equals_a_loop(vassberg, model):
 
 def test_failed_solve_is_reported(paper):
     design, throw = paper
-    flight = simulate(design, throw, sim.SimulationOptions(max_steps=50))
+    flight = simulate(design, throw, bj.SimulationOptions(max_steps=50))
     assert flight.status_name() == "max steps reached" and not bool(flight.succeeded)
-    short = simulate(design, throw, sim.SimulationOptions(t_max=0.5))
+    short = simulate(design, throw, bj.SimulationOptions(t_max=0.5))
     assert short.status_name() == "airborne at t_max" and bool(
         jnp.all(jnp.isnan(short.landing_point))
     )
@@ -451,13 +454,13 @@ def test_unrolled_solver_matches_diffraxs_runge_kutta(paper, name):
     from boomerang_jax import solvers
 
     design, throw = paper
-    params = sim.flight_parameters(design, throw, sim.SimulationOptions())
-    y0 = throw.release_state()
+    params = integrate.flight_parameters(design, throw, bj.SimulationOptions())
+    y0 = models.TimeAccurate().initial_state(throw)
     ts = jnp.linspace(0.0, 0.3, 37)
 
     def run(solver, controller, t1=0.3):
         return dfx.diffeqsolve(
-            dfx.ODETerm(sim.rigid_body_field), solver, 0.0, t1, 1e-4, y0, params,
+            dfx.ODETerm(models.TimeAccurate().vector_field), solver, 0.0, t1, 1e-4, y0, params,
             saveat=dfx.SaveAt(ts=ts), stepsize_controller=controller, max_steps=20000,
         )  # fmt: skip
 
