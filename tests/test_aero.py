@@ -23,6 +23,7 @@ def stick(idealised):
     )
 
 
+@pytest.mark.slow
 def test_cyclic_loads_are_eqns_32_36_to_39_46_50_to_53(stick):
     """Per-blade lift and rolling moment over a revolution with the paper's linearised onset
     (V_n = V cos(psi) + omega r, V_z = alpha V: in-plane speed 1, upflow alpha). Exact for
@@ -145,6 +146,7 @@ def test_direct_sectional_loads_equal_the_polynomial_on_the_basis(vassberg):
         )
 
 
+@pytest.mark.slow
 def test_load_matrices_sum_the_element_loads(tri_blade):
     elements = tri_blade.elements(5)
     matrices = aero.load_matrices(elements)

@@ -35,6 +35,7 @@ def test_basis_moments_equal_dense_numerical_averages():
             np.testing.assert_allclose(moments[k], expected, atol=2e-5)
 
 
+@pytest.mark.slow
 def test_element_moments_are_the_section_polynomials_contracted_with_the_basis(tri_blade):
     """`element_moments` writes out the sparse sectional-load polynomials: it equals the
     dense contraction ``sum_f P_l[m, f] <f cos^k>`` of `aero.section_load_polynomial`
@@ -57,6 +58,7 @@ def test_element_moments_are_the_section_polynomials_contracted_with_the_basis(t
                     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade"])
 def test_exact_average_equals_brute_force_quadrature(name):
     """With a transverse (precession) rate the elements are put in the CG plane: the
@@ -78,6 +80,7 @@ def test_exact_average_equals_brute_force_quadrature(name):
             np.testing.assert_allclose(e, b, atol=2e-5 * float(jnp.max(jnp.abs(e))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chi", [0.6, 0.9, 1.0, 1.5, 3.0])
 def test_planform_average_equals_closed_form_for_idealised_blade(idealised, chi):
     """At alpha = 0 exactly; d/d alpha at 0 to the span quadrature's accuracy (the per-
@@ -101,6 +104,7 @@ def _with_reference(design):
     return eqx.tree_at(lambda d: d.reference, design, ref, is_leaf=lambda x: x is None)
 
 
+@pytest.mark.slow
 def test_taper_at_fixed_area_moves_load_inboard(idealised):
     """Same span and area, tapered: the chord moves toward the hub where the rotational
     speed is lower, so the mean lift and (more so) the rolling moment fall."""
@@ -160,6 +164,7 @@ def test_left_handed_mirror_has_the_same_coefficients(vassberg):
             np.testing.assert_allclose(getattr(left, field), getattr(right, field), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_spin_torque_is_damping_at_zero_alpha(vassberg, tri_blade):
     for design in (vassberg, tri_blade):
         assert av.averaged_coefficients(design, 1.0, 0.0).spin < 0
@@ -194,6 +199,7 @@ _gradient = eqx.filter_jit(jax.grad(_objective))
         lambda d: d.airfoil.max_thickness_x,
     ],
 )
+@pytest.mark.slow
 def test_coefficient_gradients_match_finite_differences(derived_vassberg, leaf):
     grad = _gradient(derived_vassberg)
     scale = float(np.max(np.abs(np.asarray(leaf(derived_vassberg))))) or 1.0
@@ -201,6 +207,7 @@ def test_coefficient_gradients_match_finite_differences(derived_vassberg, leaf):
     np.testing.assert_allclose(leaf(grad), fd, rtol=1e-5, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_no_nan_gradients_over_the_chi_alpha_grid(vassberg, tri_blade):
     chis = jnp.linspace(0.5, 4.0, 15)
     alphas = jnp.linspace(-10.0, 10.0, 9) * DEGREE
@@ -250,6 +257,7 @@ _trim_and_radii_jacobian = eqx.filter_jit(jax.jacobian(_trim_and_radii))
         lambda d: d.ballast.mass,
     ],
 )
+@pytest.mark.slow
 def test_trim_and_radius_gradients_match_finite_differences(tri_blade, leaf):
     assert bool(jnp.isfinite(_trim_and_radii(tri_blade)[0]))  # this design trims
     jac = _trim_and_radii_jacobian(tri_blade)

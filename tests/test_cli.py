@@ -29,6 +29,7 @@ def theory_json():
     return run
 
 
+@pytest.mark.slow
 def test_theory_json_for_the_built_in_v(theory_json):
     result = theory_json()
     assert all(key in result for key in REQUIRED)
@@ -46,6 +47,7 @@ def test_theory_json_for_the_built_in_v(theory_json):
     assert result["trim_exists"] is False and result["trim_alpha_deg"] is None
 
 
+@pytest.mark.slow
 def test_theory_trims_a_design_that_can(theory_json):
     result = theory_json("--design", "tri_blade", "--chi", "1.2", "--theta-deg", "60")
     assert result["trim_exists"] and result["stable"]
@@ -74,6 +76,7 @@ SIMULATE_KEYS = [
 ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_simulate_json_and_plot(tmp_path, capsys):
     plot = tmp_path / "flight.png"
     assert main(["simulate", "--model", "averaged", "--json", "--plot", str(plot)]) == 0

@@ -440,6 +440,7 @@ def test_mirror_image_mass_properties(vassberg):
     np.testing.assert_allclose(left.principal_moments, right.principal_moments, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_mass_is_differentiable(tri_blade):
     mass = lambda d: d.mass_properties().mass  # noqa: E731
     grad = jax.grad(mass)(tri_blade)

@@ -79,6 +79,7 @@ def test_a_model_written_in_one_file_flies_through_the_shared_solve(lob):
     assert flight.model == PointMass() and not bool(flight.returned)
 
 
+@pytest.mark.slow
 def test_the_new_models_gradient_is_the_closed_forms(lob, vassberg):
     """d(range)/d(speed) through the shared path, against the closed form's derivative."""
     throw, options, _ = lob
@@ -97,6 +98,7 @@ def test_the_new_models_gradient_is_the_closed_forms(lob, vassberg):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", tuple(models.MODELS))
 def test_models_by_name_and_as_objects_are_the_same_flight(vassberg, name):
     throw = bj.paper_throw(vassberg)
@@ -123,6 +125,7 @@ def test_an_unknown_model_is_a_one_line_error():
         bj.SimulationOptions(model="quasi-steady")
 
 
+@pytest.mark.slow
 def test_the_flight_parameters_hold_the_models_own_load_data(vassberg):
     throw = bj.paper_throw(vassberg)
     for model in (bj.TimeAccurate(), bj.SpinAveraged()):

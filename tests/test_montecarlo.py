@@ -31,6 +31,7 @@ def setup():
     return design, throw, mc.realistic_scatter(throw, design)
 
 
+@pytest.mark.slow
 def test_same_key_same_results_any_chunking(setup):
     """Bit-identical samples and outcomes for one key; chunking and ordering by expected
     flight time change nothing but the cost; each result equals its own single flight."""
@@ -50,6 +51,7 @@ def test_same_key_same_results_any_chunking(setup):
     assert not np.array_equal(first.samples["speed"], different.samples["speed"])
 
 
+@pytest.mark.slow
 def test_distributions_sample_what_they_say():
     n = 40000
     scatter = mc.ThrowScatter(
@@ -88,6 +90,7 @@ def test_robust_objectives():
     np.testing.assert_allclose(mc.cvar(errors, level=2 / 3), (3.0 + 8.0) / 2)
 
 
+@pytest.mark.slow
 def test_bad_scatter_is_rejected(setup):
     design, throw, _ = setup
     # Speeds <= 0 are invalid throws (rule throw.speed); a scatter of nothing else is an error.
@@ -110,6 +113,7 @@ def _montecarlo_cli(out, devices: int) -> dict:
     return json.loads(done.stdout)
 
 
+@pytest.mark.slow
 def test_sharded_over_two_devices_equals_one(tmp_path):
     """The batch sharded over 2 (forced host) devices gives the single-device numbers."""
     one = _montecarlo_cli(tmp_path / "one", 1)
@@ -160,6 +164,7 @@ def test_throw_violations_are_the_rules_a_throw_raises():
             assert raised.startswith(field), (case, raised, broken)
 
 
+@pytest.mark.slow
 def test_invalid_throws_are_counted_not_flown(setup, tmp_path, monkeypatch):
     """A scatter straddling inclination = |elevation| (31 deg vs 30 deg, 3 deg each):
     the invalid throws are exactly those NumPy finds in the samples, none is flown, each

@@ -42,6 +42,7 @@ CASES = [
 ]  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,code,expected", CASES)
 def test_simulate_edge_inputs(capsys, args, code, expected):
     assert main(["simulate", "--model", "averaged", "--json", *args]) == code
@@ -72,6 +73,7 @@ def test_json_is_strict_where_numbers_are_undefined(capsys):
     assert result["landing_point_m"] == [None, None, None]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODEL_NAMES)
 def test_outcomes_do_not_depend_on_t_max(vassberg, model):
     """The outcomes come from the solver's own steps, so a t_max of 30 s and of 10^4 s
@@ -138,7 +140,7 @@ def test_random_designs_and_throws_give_no_nan_and_flag_every_failure(vassberg):
 
     names = ["flight_time", "max_height", "max_distance", "closest_approach", "catch_error"]
     for model in MODEL_NAMES:
-        options = bj.SimulationOptions(model=model, t_max=12.0)
+        options = bj.SimulationOptions(model=model, t_max=12.0, n_per_blade=3)
 
         def outcome_sum(x, options=options):
             flight = simulate(*build(x), options)
@@ -148,7 +150,9 @@ def test_random_designs_and_throws_give_no_nan_and_flag_every_failure(vassberg):
         gradients, flights = eqx.filter_jit(batched)(draws)
         status = np.asarray(flights.status).astype(int)
         success = np.asarray(flights.succeeded)
-        np.testing.assert_array_equal(success, status <= 1)
+        np.testing.assert_array_equal(
+            success, np.isin(status, [bj.Status.LANDED, bj.Status.CAUGHT])
+        )
         assert set(status) <= {int(s) for s in bj.Status if s != bj.Status.INVALID_THROW}
         for name in names:
             values = np.asarray(getattr(flights, name))

@@ -166,6 +166,7 @@ def _all_objectives(space, options):
     return outcomes
 
 
+@pytest.mark.slow
 def test_objective_gradients_match_finite_differences(redesign_space):
     """Every objective and constraint, differentiated w.r.t. design numbers (thickness,
     camber, chord) and throw numbers (angles, spin ratio, aim) through the simulated
@@ -211,6 +212,7 @@ def radius_problem():
     return space, exact
 
 
+@pytest.mark.slow
 def test_optimisers_find_the_known_optimum(radius_problem):
     space, exact = radius_problem
     problem = opt.Problem(space, lambda d, t: ((obj.theory_radius(d, t) / 20.0 - 1.0) ** 2, {}))
@@ -220,6 +222,7 @@ def test_optimisers_find_the_known_optimum(radius_problem):
     np.testing.assert_allclose(space.values(found.z)[0], exact, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_constrained_optimum_and_determinism(radius_problem):
     """Smallest radius with C_l0 <= 0.5 as a constraint (not a bound): the augmented
     Lagrangian lands on the constraint. The same inputs give the same history."""
@@ -235,6 +238,7 @@ def test_constrained_optimum_and_determinism(radius_problem):
         np.testing.assert_array_equal(first.history.objective, again.history.objective)
 
 
+@pytest.mark.slow
 def test_optimised_flight_is_reproduced_by_boomerang_simulate(redesign_space, tmp_path, capsys):
     """A short throw optimisation; the saved design is valid, reloads to the same
     numbers, and `boomerang simulate` of it reproduces the optimised catch error."""
@@ -360,6 +364,7 @@ class _Stop(Exception):
         ("robust", [("bfgs", 2), ("bfgs", 2)]),
     ],
 )
+@pytest.mark.slow
 def test_every_stage_of_a_study_runs_iterations(monkeypatch, study, expected):
     """The real study functions hand ``iterations`` to every optimiser they run (the
     optimisers and the screen stubbed: the studies themselves take minutes)."""

@@ -46,6 +46,7 @@ def _flat(state):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade", "vassberg_v_left"])
 def test_vector_field_matches(cases, name):
     """The NumPy field equals `TimeAccurate.vector_field` at arbitrary states.
@@ -81,6 +82,7 @@ def test_vector_field_matches(cases, name):
         assert gap < (1e-4 if twisted else 1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade"])
 def test_short_flight_matches(cases, name):
     """The library (Dopri5) and SciPy RK45 (Dormand-Prince), both at rtol = atol = 1e-9, agree

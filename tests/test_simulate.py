@@ -57,6 +57,7 @@ def test_drag_free_projectile_matches_the_closed_form(vassberg):
         assert flight.status_name() == "landed"
 
 
+@pytest.mark.slow
 def test_torque_free_body_conserves_energy_and_angular_momentum(vassberg):
     """No air, no torque: the V (products of inertia from geometry, so it nutates)
     conserves its rotational energy and earth-frame angular momentum."""
@@ -82,6 +83,7 @@ def test_torque_free_body_conserves_energy_and_angular_momentum(vassberg):
     np.testing.assert_allclose(jnp.linalg.norm(states.quaternion, axis=-1), 1.0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_symmetric_top_precesses_at_eqn_13(idealised):
     """A disk (I33 = m R^2/2 = 2 I11) under the moment M_n = k sin(theta) about the node
     (a gravity-top torque, k i3 x b3), started in steady precession, keeps theta and
@@ -156,6 +158,7 @@ def _eqn60_curvature(design, throw, options):
     return simulate(design, throw, options).launch_curvature, jnp.mean(jax.vmap(eqn60)(states))
 
 
+@pytest.mark.slow
 def test_fig42_throw_curves_left_into_the_wind_at_the_eqn_60_rate(paper, paper_flights):
     """Over its first revolution the time-accurate ground track turns at the lift /
     centripetal balance of Eqn 60 computed from the revolution-averaged force at the same
@@ -181,6 +184,7 @@ def test_fig42_throw_curves_left_into_the_wind_at_the_eqn_60_rate(paper, paper_f
     np.testing.assert_allclose(measured, balance, rtol=0.02)
 
 
+@pytest.mark.slow
 def test_chi_grows_and_the_track_tightens(paper_flights):
     """Eqn 19: with drag, chi rises during the flight; Eqn 67: the path radius falls."""
     for flight in paper_flights.values():
@@ -196,6 +200,7 @@ def test_chi_grows_and_the_track_tightens(paper_flights):
         assert last > first > 0  # turning left, ever tighter
 
 
+@pytest.mark.slow
 def test_averaged_model_agrees_with_time_accurate_on_the_paper_throw(paper_flights):
     """Stated tolerances (README): flight time and max height within 2%, max distance
     within 20%, landing points within 25% of the distance out. The gap in distance is
@@ -250,6 +255,7 @@ GRADIENT_LEAVES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODEL_NAMES)
 def test_outcome_gradients_match_finite_differences(paper, model):
     """Landing point, flight time, max height, closest approach: reverse mode (every step
@@ -266,6 +272,7 @@ def test_outcome_gradients_match_finite_differences(paper, model):
     _check_gradients(_outcomes(options), design, throw, GRADIENT_LEAVES, 1e-3)
 
 
+@pytest.mark.slow
 def test_default_solver_gradients_match_tsit5(paper):
     """Dopri5 (default) and Tsit5 at rtol 1e-10: two discretisations, one derivative (to
     1e-3, or 2e-3 of the largest entry: the max height is a maximum over a path that
@@ -282,6 +289,7 @@ def test_default_solver_gradients_match_tsit5(paper):
         np.testing.assert_allclose(a, b, rtol=1e-3, atol=2e-3 * float(jnp.max(jnp.abs(b))))
 
 
+@pytest.mark.slow
 def test_no_nan_gradients_over_a_grid_of_throws(vassberg):
     """Every outcome's gradient is finite, for releases from the ground and from the
     catch point itself (where the distance to it starts at exactly 0)."""
@@ -325,6 +333,7 @@ def _leaf_at(tree, path):
     return tree
 
 
+@pytest.mark.slow
 def test_replay_adjoint_equals_diffraxs_checkpointed_adjoint(paper):
     """`boomerang_jax.adjoint` replays the recorded steps backward; diffrax differentiates
     its whole loop. Both differentiate the same discrete solve, so the gradients w.r.t.
@@ -355,6 +364,7 @@ def test_replay_adjoint_equals_diffraxs_checkpointed_adjoint(paper):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=jax.tree_util.keystr(path))
 
 
+@pytest.mark.slow
 def test_replay_adjoint_under_vmap_equals_diffraxs(vassberg):
     """The replay adjoint batched over throws (its backward loop runs to the longest
     flight, masked for the others) equals diffrax's adjoint batched alike. (Batched and
@@ -374,6 +384,7 @@ def test_replay_adjoint_under_vmap_equals_diffraxs(vassberg):
     np.testing.assert_allclose(gradients("replay"), gradients("checkpointed"), rtol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODEL_NAMES)
 def test_vmap_over_throws_equals_a_loop(vassberg, model):
     options = bj.SimulationOptions(model=model, t_max=1.5, rtol=1e-9, atol=1e-9)
@@ -393,6 +404,7 @@ def test_vmap_over_throws_equals_a_loop(vassberg, model):
         np.testing.assert_allclose(batch.position[i], single.position, atol=1e-5, equal_nan=True)
 
 
+@pytest.mark.slow
 def test_failed_solve_is_reported(paper):
     design, throw = paper
     flight = simulate(design, throw, bj.SimulationOptions(max_steps=50))
@@ -446,6 +458,7 @@ def test_release_state_geometry():
         np.testing.assert_allclose(jnp.linalg.norm(v), 20.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["dopri5", "tsit5"])
 def test_unrolled_solver_matches_diffraxs_runge_kutta(paper, name):
     """`boomerang_jax.solvers` writes out the stages of diffrax's own tableau: with fixed

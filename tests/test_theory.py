@@ -53,6 +53,7 @@ def test_closed_forms_equal_direct_quadrature(chi, alpha):
     np.testing.assert_allclose(cm, direct_quadrature(chi, alpha, CL0, CLA, True), rtol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chi", [0.6, 0.9, 1.0, 1.7])
 def test_cyclic_forms_equal_spanwise_integrals(chi):
     """Eqns 32, 36-39, 46, 50-53 at every azimuth, against quadrature in span."""
@@ -69,6 +70,7 @@ def test_cyclic_forms_equal_spanwise_integrals(chi):
         np.testing.assert_allclose(th.cyclic_alpha_rolling(psi, chi), alpha_rolling, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_cyclic_forms_average_to_the_closed_forms():
     psi, w = _gauss(0.0, 2 * np.pi, 400)
     for chi in [0.8, 1.5]:
@@ -196,6 +198,7 @@ def test_trim_at_alpha_zero_on_the_equilibrium_inclination_with_disk_inertia():
         np.testing.assert_allclose(solution.alpha, 0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_trim_matches_the_linear_solution_and_its_gradient():
     """Eqns 44/57 are linear in alpha, so trim has a closed form to check the root solve
     and its implicit gradient against."""
@@ -247,6 +250,7 @@ def test_dynamic_stability_for_chi_at_least_one():
             assert slope < 0
 
 
+@pytest.mark.slow
 def test_no_nan_gradients_over_the_chi_alpha_grid():
     def outputs(chi, alpha, cl0, cla):
         return jnp.stack(

@@ -64,7 +64,7 @@ def _precession_rate(d3, d3_dot):
     )
 
 
-def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_inertia, density):
+def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_momentum, density):
     """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
     moment drives.
 
@@ -72,7 +72,7 @@ def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_i
     rate changes the loads (aerodynamic damping of the precession). ``w`` and the
     precession are found together: with ``M_perp(w) ~ M_perp(0) + J w`` (J by
     forward-mode autodiff), ``w = S M_perp(w) / (I33 omega)`` (``S`` turns d1 into d2)
-    is a 2x2 linear solve.
+    is a 2x2 linear solve. ``spin_momentum``: ``I33 omega`` (kg m^2/s).
     """
     moments = element_moments(geometry, speed, spin)  # the costly, rate-free part
 
@@ -82,7 +82,7 @@ def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_i
     moment_0, linear = jax.linearize(lambda rate: loads(rate).moment[:2], jnp.zeros(2))
     jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(2))
     # (I33 omega 1 - S J) w = S M_perp(0) with S = [[0, -1], [1, 0]], by Cramer's rule.
-    h = spin_inertia * spin
+    h = spin_momentum
     a11, a12 = h + jacobian[1, 0], jacobian[1, 1]
     a21, a22 = -jacobian[0, 0], h - jacobian[0, 1]
     r1, r2 = -moment_0[1], moment_0[0]
@@ -159,14 +159,13 @@ class SpinAveraged(AbstractFlightModel):
         p = params
         d1, d2, d3, speed, upflow = disk_frame(y.axis, y.velocity - p.wind.at(y.position[2]))
         spin_inertia = p.inertia[2, 2]
-        averaged = precession_coupled_loads(
-            p.loads, speed, upflow, y.spin, spin_inertia, p.air_density
-        )
+        h = spin_inertia * y.spin
+        averaged = precession_coupled_loads(p.loads, speed, upflow, y.spin, h, p.air_density)
         f, m = averaged.force, averaged.moment
         force = f[0] * d1 + f[1] * d2 + f[2] * d3
         moment = m[0] * d1 + m[1] * d2 + m[2] * d3
         axial = jnp.dot(moment, d3)
-        axis_dot = (moment - axial * d3) / (spin_inertia * y.spin)
+        axis_dot = (moment - axial * d3) / h
         axis_dot = axis_dot - (jnp.dot(y.axis, y.axis) - 1.0) * y.axis
         phi_dot = _precession_rate(d3, axis_dot)
         return GyroState(
