@@ -281,16 +281,8 @@ def averaged_coefficients(design, chi, alpha, n_per_blade: int = 16) -> Coeffici
     return coefficients_from_loads(loads, 0.5 * ref.area, ref.radius, design.handedness)
 
 
-def azimuth_sweep(
-    elements,
-    airfoil,
-    speed_inplane,
-    upflow,
-    omega,
-    air_density,
-    azimuths,
-    transverse_rate=(0.0, 0.0),
-):
+def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths,
+                  transverse_rate=(0.0, 0.0)):  # fmt: skip
     """Instantaneous loads per blade as the body turns through ``azimuths`` (rad).
 
     The body is rotated by each azimuth about d3 (from its planform orientation, b1 =
@@ -313,16 +305,8 @@ def azimuth_sweep(
     return DiskLoads(force=force, moment=moment)
 
 
-def revolution_average_by_quadrature(
-    elements,
-    airfoil,
-    speed_inplane,
-    upflow,
-    omega,
-    air_density,
-    transverse_rate=(0.0, 0.0),
-    n_azimuth: int = 720,
-) -> DiskLoads:
+def revolution_average_by_quadrature(elements, airfoil, speed_inplane, upflow, omega,
+        air_density, transverse_rate=(0.0, 0.0), n_azimuth: int = 720) -> DiskLoads:  # fmt: skip
     """Brute-force revolution average: instantaneous loads at ``n_azimuth`` equally spaced
     body azimuths (periodic trapezoid rule). An independent check of `averaged_loads`;
     it converges as ``n_azimuth^-2`` because of the ``|V_n|`` kinks."""
