@@ -35,11 +35,6 @@ _LABELS = {
 }
 
 
-def label(code) -> str:
-    """The words of a status code (an int, or a concrete 0-d array)."""
-    return Status(int(code)).label
-
-
 def complete(codes):
     """Elementwise: landed or caught (works on jax and NumPy arrays)."""
     return (codes == Status.LANDED) | (codes == Status.CAUGHT)

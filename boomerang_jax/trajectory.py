@@ -181,9 +181,9 @@ def _outcomes(options, solution: ig.Solution, radius) -> dict:
     }
 
 
-def _status(options, solution: ig.Solution, position_ok):
-    """The `Status` code: a failure first, then the event that ended the flight, else
-    airborne at ``t_max``."""
+def _status(solution: ig.Solution, ends: dict, position_ok):
+    """The `Status` code: a failure first, then the event that ended the flight
+    (``ends``: status -> fired), else airborne at ``t_max``."""
     result = solution.result
     failures = {
         Status.NON_FINITE: ~(jnp.all(jnp.isfinite(solution.end_state.position)) & position_ok),
@@ -191,7 +191,6 @@ def _status(options, solution: ig.Solution, position_ok):
         Status.SOLVER_FAILED: (result != dfx.RESULTS.successful)
         & (result != dfx.RESULTS.event_occurred),
     }
-    ends = dict(zip(options.events, solution.event_mask, strict=True))
     cases = {**failures, **ends}
     return jnp.select(list(cases.values()), [int(s) for s in cases], default=int(Status.AIRBORNE))
 
@@ -203,14 +202,14 @@ def make_trajectory(design, throw, options, solution: ig.Solution, params) -> Tr
     outcomes = _outcomes(options, solution, radius)
     valid = series["valid"]
     position_ok = jnp.all(jnp.isfinite(jnp.where(valid[:, None], series["position"], 0.0)))
-    landed = dict(zip(options.events, solution.event_mask, strict=True))[Status.LANDED]
+    ends = dict(zip(options.events, solution.event_mask, strict=True))
     return Trajectory(
         model=options.model,
         **series,
         **outcomes,
-        landing_point=jnp.where(landed, outcomes["end_position"], jnp.nan),
+        landing_point=jnp.where(ends[Status.LANDED], outcomes["end_position"], jnp.nan),
         steps=solution.steps,
-        status=_status(options, solution, position_ok),
+        status=_status(solution, ends, position_ok),
         within_validity=options.model.within_validity(solution, throw, radius),
     )
 
