@@ -120,7 +120,7 @@ class ElementLoads(eqx.Module):
 
 
 def element_loads(
-    elements, airfoil, vel_b, omega_b, air_density, abs_eps: float = 0.0
+    elements, airfoil, vel_b, omega_b, air_density, abs_eps: float = 0.0, induced=None
 ) -> ElementLoads:
     """Instantaneous blade-element loads.
 
@@ -131,11 +131,14 @@ def element_loads(
         omega_b: body angular velocity, body frame (rad/s).
         air_density: kg/m^3.
         abs_eps: smoothing of ``|V_n|`` (m/s), see the module docstring.
+        induced: optional induced velocity down through the rotation plane at every
+            element (m/s, `boomerang_jax.inflow`), taken off its upflow.
     """
     p = elements.position
     v = vel_b + jnp.cross(omega_b, p)
     v_n = jnp.sum(v * elements.chord_dir, axis=-1)
-    normal, inplane = sectional_loads(airfoil, v_n, -v[..., 2], elements.twist, abs_eps)
+    v_z = -v[..., 2] if induced is None else -v[..., 2] - induced
+    normal, inplane = sectional_loads(airfoil, v_n, v_z, elements.twist, abs_eps)
     scale = 0.5 * air_density * elements.chord * elements.width
     force = (scale * normal)[..., None] * jnp.array([0.0, 0.0, 1.0]) + (scale * inplane)[
         ..., None
@@ -175,10 +178,20 @@ def load_matrices(elements) -> LoadMatrices:
     )
 
 
-def total_loads(matrices: LoadMatrices, airfoil, vel_b, omega_b, air_density, abs_eps: float):
-    """Body force and moment about the CG (N, N m): the sum of `element_loads`."""
-    v_n, v_z = matrices.onset @ jnp.concatenate([vel_b, omega_b])
-    normal, inplane = sectional_loads(airfoil, v_n, v_z, matrices.twist, abs_eps)
+def onset(matrices: LoadMatrices, vel_b, omega_b):
+    """Every element's onset speed ``V_n`` and upflow ``V_z`` (m/s)."""
+    return matrices.onset @ jnp.concatenate([vel_b, omega_b])
+
+
+def assemble(matrices: LoadMatrices, normal, inplane, air_density):
+    """Body force and moment about the CG (N, N m) from the `sectional_loads`."""
     scale = air_density * matrices.scale
     loads = jnp.einsum("ijn,jn->i", matrices.assembly, jnp.stack([inplane, normal]) * scale)
     return loads[:3], loads[3:]
+
+
+def total_loads(matrices: LoadMatrices, airfoil, vel_b, omega_b, air_density, abs_eps: float):
+    """Body force and moment about the CG (N, N m): the sum of `element_loads`."""
+    v_n, v_z = onset(matrices, vel_b, omega_b)
+    normal, inplane = sectional_loads(airfoil, v_n, v_z, matrices.twist, abs_eps)
+    return assemble(matrices, normal, inplane, air_density)

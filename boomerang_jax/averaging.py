@@ -169,21 +169,29 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega):
     return [normal, inplane]
 
 
-def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, transverse_rate=None):
-    """The revolution-averaged loads from `element_moments`, for an upflow (m/s) and an
-    optional transverse rate ``(w1, w2)`` (rad/s) of the disk (see `averaged_loads`).
+def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density,
+                       transverse_rate=None, inflow=None, disk_radius=None):  # fmt: skip
+    """The revolution-averaged loads from `element_moments`, for an upflow (m/s), an
+    optional transverse rate ``(w1, w2)`` (rad/s) of the disk and an optional frozen
+    inflow ``(v0, vc, vs)`` (m/s) over a disk of radius ``disk_radius`` (m) (see
+    `averaged_loads`).
 
     The element's upflow is ``z = z0 + zc cos(phi) + zs sin(phi)``; averages weighted by
     odd powers of ``sin`` vanish and ``sin^2 = 1 - cos^2``, so ``<l w>`` for the weights
     ``w = (1, cos, sin)`` are short sums of the ``C[l][m][k]``.
     """
     g = geometry
-    if transverse_rate is None:
-        zc = zs = 0.0
-    else:
+    z0, zc, zs = upflow, 0.0, 0.0
+    if transverse_rate is not None:
         w1, w2 = transverse_rate[0], transverse_rate[1]
         zc, zs = -(g.p_n * w1 - g.p_t * w2), -(g.p_n * w2 + g.p_t * w1)
-    z0 = upflow
+    if inflow is not None:
+        # v = v0 + vc x + vs y with x = -(p . d1) / R, y = (p . d2) / R, and at phase phi
+        # p . d1 = p_t cos(phi) - p_n sin(phi), p . d2 = p_t sin(phi) + p_n cos(phi).
+        v0, vc, vs = inflow[0], inflow[1], inflow[2]
+        z0 = z0 - v0
+        zc = zc + (vc * g.p_t - vs * g.p_n) / disk_radius
+        zs = zs - (vc * g.p_n + vs * g.p_t) / disk_radius
 
     def weighted(c, k):
         """``<l cos^k>`` for ``l = sum_m C_m z^m`` (k = 0: the mean, 1: the cosine)."""
@@ -222,8 +230,9 @@ def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density, tra
 
 
 def averaged_loads(
-    elements, airfoil, speed_inplane, upflow, omega, air_density, transverse_rate=None
-) -> DiskLoads:
+    elements, airfoil, speed_inplane, upflow, omega, air_density, transverse_rate=None,
+    inflow=None, disk_radius=None,
+) -> DiskLoads:  # fmt: skip
     """Exact revolution average of the blade-element loads.
 
     Args:
@@ -238,10 +247,17 @@ def averaged_loads(
             ``-(w x p) . d3`` to each element's upflow, a sinusoid in its phase: the
             aerodynamic damping of precession and nutation. Its small in-plane effect
             through the elements' height above the CG plane is neglected.
+        inflow: optional ``(v0, vc, vs)`` (m/s), an induced velocity down through the
+            disk frozen over the revolution, ``v0 + vc x + vs y`` at wake coordinates
+            ``x = -(p . d1) / R``, ``y = (p . d2) / R`` (`boomerang_jax.inflow`), over a
+            disk of radius ``disk_radius`` (m). It, too, is a sinusoid in each element's
+            phase, so the average stays exact.
     """
     geometry = disk_geometry(elements, airfoil)
     moments = element_moments(geometry, speed_inplane, omega)
-    return loads_from_moments(geometry, moments, upflow, air_density, transverse_rate)
+    return loads_from_moments(
+        geometry, moments, upflow, air_density, transverse_rate, inflow, disk_radius
+    )
 
 
 class Coefficients(eqx.Module):
@@ -282,12 +298,13 @@ def averaged_coefficients(design, chi, alpha, n_per_blade: int = 16) -> Coeffici
 
 
 def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths,
-                  transverse_rate=(0.0, 0.0)):  # fmt: skip
+                  transverse_rate=(0.0, 0.0), inflow=None, disk_radius=None):  # fmt: skip
     """Instantaneous loads per blade as the body turns through ``azimuths`` (rad).
 
     The body is rotated by each azimuth about d3 (from its planform orientation, b1 =
-    d1), spinning at ``omega`` about d3 and ``transverse_rate`` about (d1, d2); returns
-    `DiskLoads` with arrays ``(n_azimuth, n_blades, 3)`` in the disk frame.
+    d1), spinning at ``omega`` about d3 and ``transverse_rate`` about (d1, d2), in an
+    optional inflow ``(v0, vc, vs)`` fixed in the disk frame (see `averaged_loads`);
+    returns `DiskLoads` with arrays ``(n_azimuth, n_blades, 3)`` in the disk frame.
     """
     vel_d = jnp.stack([speed_inplane, 0.0 * speed_inplane, -upflow])
     omega_d = jnp.stack([transverse_rate[0] + 0.0 * omega, transverse_rate[1] + 0.0 * omega, omega])
@@ -295,9 +312,15 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
     def at(psi):
         c, s = jnp.cos(psi), jnp.sin(psi)
         body_to_disk = jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        induced = None
+        if inflow is not None:
+            p_d = elements.position @ body_to_disk.T
+            x, y = -p_d[..., 0] / disk_radius, p_d[..., 1] / disk_radius
+            induced = inflow[0] + inflow[1] * x + inflow[2] * y
         loads = element_loads(
-            elements, airfoil, body_to_disk.T @ vel_d, body_to_disk.T @ omega_d, air_density
-        )
+            elements, airfoil, body_to_disk.T @ vel_d, body_to_disk.T @ omega_d, air_density,
+            induced=induced,
+        )  # fmt: skip
         per_blade = lambda x: jnp.sum(x, axis=1) @ body_to_disk.T  # noqa: E731
         return per_blade(loads.force), per_blade(loads.moment)
 
@@ -306,14 +329,16 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
 
 
 def revolution_average_by_quadrature(elements, airfoil, speed_inplane, upflow, omega,
-        air_density, transverse_rate=(0.0, 0.0), n_azimuth: int = 720) -> DiskLoads:  # fmt: skip
+        air_density, transverse_rate=(0.0, 0.0), n_azimuth: int = 720, inflow=None,
+        disk_radius=None) -> DiskLoads:  # fmt: skip
     """Brute-force revolution average: instantaneous loads at ``n_azimuth`` equally spaced
     body azimuths (periodic trapezoid rule). An independent check of `averaged_loads`;
     it converges as ``n_azimuth^-2`` because of the ``|V_n|`` kinks."""
     azimuths = 2.0 * jnp.pi * jnp.arange(n_azimuth) / n_azimuth
     sweep = azimuth_sweep(
-        elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths, transverse_rate
-    )
+        elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths, transverse_rate,
+        inflow, disk_radius,
+    )  # fmt: skip
     return DiskLoads(
         force=jnp.mean(jnp.sum(sweep.force, 1), 0), moment=jnp.mean(jnp.sum(sweep.moment, 1), 0)
     )

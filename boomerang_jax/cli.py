@@ -73,6 +73,13 @@ def _theory(args) -> int:
     return 0
 
 
+def _model_from_args(args):
+    """The flight model of ``--model`` with the inflow of ``--inflow``."""
+    from .models import MODELS
+
+    return MODELS[args.model](inflow=args.inflow)
+
+
 def _throw_from_args(args, design):
     """The `Throw` of the throw options (`_add_throw_arguments`)."""
     from .throw import Throw, horizontal_wind
@@ -135,7 +142,7 @@ def _montecarlo(args) -> int:
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     scatter = mc.realistic_scatter(throw, design)
-    options = SimulationOptions(model=args.model)
+    options = SimulationOptions(model=_model_from_args(args))
     result = mc.run(
         design, throw, scatter, args.n, jax.random.key(args.seed), options,
         chunk=args.chunk, progress=not args.quiet,
@@ -147,13 +154,15 @@ def _montecarlo(args) -> int:
         subset = jax.tree_util.tree_map(lambda x: x[result.valid][:k], result.samples)
         summary["sensitivities"] = mc.sensitivities(design, throw, scatter, subset, options)
     summary["design"] = design.name
+    summary["inflow"] = args.inflow
     summary["scatter"] = {"kind": "realistic_scatter", "std_si": scatter.spreads()}
     paths = mc.write_outputs(result, summary, args.out)
     if args.json:
         print(jsonio.dumps(summary, indent=2))
     else:
         lo, hi = summary["catch_probability_ci"]
-        print(f"{args.n} throws ({args.model}, {summary['devices']} device(s)) of {design.name}")
+        print(f"{args.n} throws ({args.model}, inflow {args.inflow}, {summary['devices']} "
+              f"device(s)) of {design.name}")  # fmt: skip
         print(
             f"catch probability (error < {args.catch_radius_m:g} m): "
             f"{summary['catch_probability']:.4f}  [95% CI {lo:.4f}, {hi:.4f}]"
@@ -197,12 +206,20 @@ def _flight_warnings(flight, options) -> list[str]:
 
 def _flight_record(design, throw, options, flight, warnings) -> dict:
     """``boomerang simulate --json``'s object (SI)."""
+    import numpy as np
+
+    from .objectives import circle_fit
     from .throw import tip_speed_ratio
+    from .units import DEGREE
 
     spin = float(throw.spin)
+    valid = np.asarray(flight.valid)
+    track = np.where(valid[:, None], np.asarray(flight.position)[:, :2], 0.0)
+    _, circle_radius = circle_fit(track, valid.astype(float))
     return {
         "design": design.name,
         "model": options.model.name,
+        "inflow": str(options.model.inflow),
         "outcome": flight.status_name(),
         "succeeded": bool(flight.succeeded),
         "within_model_validity": bool(flight.within_validity),
@@ -214,6 +231,8 @@ def _flight_record(design, throw, options, flight, warnings) -> dict:
         "max_height_m": flight.max_height,
         "max_height_time_s": flight.max_height_time,
         "returned": bool(flight.returned),
+        "final_inclination_deg": float(np.asarray(flight.euler)[valid][-1, 1]) / DEGREE,
+        "circle_fit_radius_m": circle_radius,
         "closest_approach_m": flight.closest_approach,
         "catch_height_m": flight.catch_height,
         "catch_error_m": flight.catch_error,
@@ -231,7 +250,7 @@ def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
     far, top = float(flight.max_distance), float(flight.max_height)
     apex = float(flight.max_height_time)
     return [
-        ("design, model", f"{design.name}, {result['model']}"),
+        ("design, model", f"{design.name}, {result['model']}, inflow {result['inflow']}"),
         ("outcome", f"{result['outcome']} after {result['steps']} steps"),
         ("flight time", f"{float(flight.flight_time):.3f} s"),
         ("end point", "(" + ", ".join(f"{x:.2f}" for x in flight.end_position) + ") m"),
@@ -244,6 +263,8 @@ def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
             else "none (it did not come back)",
         ),
         ("launch path radius", f"{float(flight.launch_curvature_radius):.1f} m"),
+        ("ground track circle", f"radius {float(result['circle_fit_radius_m']):.1f} m"),
+        ("final inclination", f"{result['final_inclination_deg']:.1f} deg"),
     ]
 
 
@@ -254,7 +275,9 @@ def _simulate(args) -> int:
 
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
-    options = SimulationOptions(model=args.model, rtol=args.rtol, atol=args.rtol, t_max=args.t_max)
+    options = SimulationOptions(
+        model=_model_from_args(args), rtol=args.rtol, atol=args.rtol, t_max=args.t_max
+    )
     flight = simulate(design, throw, options)
     warnings = _flight_warnings(flight, options)
     result = _flight_record(design, throw, options, flight, warnings)
@@ -302,7 +325,16 @@ def _optimize(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .inflow import INFLOW_KINDS
     from .models import MODELS
+
+    def add_model_arguments(command, default_model):
+        command.add_argument("--model", choices=list(MODELS), default=default_model)
+        command.add_argument(
+            "--inflow", choices=INFLOW_KINDS, default="none",
+            help="induced inflow through the disk (boomerang_jax.inflow; default none, the "
+            "paper's BET: pair it with a 3D-fitted airfoil set, the others with a 2D one)",
+        )  # fmt: skip
 
     parser = argparse.ArgumentParser(
         prog="boomerang", description="Boomerang flight dynamics (blade elements, in JAX)."
@@ -322,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate", help="one BET-6DOF flight (defaults: the paper's Fig. 42 throw)"
     )
     _add_throw_arguments(sim)
-    sim.add_argument("--model", choices=list(MODELS), default="time-accurate")
+    add_model_arguments(sim, "time-accurate")
     sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
     sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
@@ -362,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="number of sampled throws (invalid ones are not flown and count as misses)",
     )  # fmt: skip
     carlo.add_argument("--seed", type=int, default=0, help="jax.random seed")
-    carlo.add_argument("--model", choices=list(MODELS), default="averaged")
+    add_model_arguments(carlo, "averaged")
     carlo.add_argument("--catch-radius-m", type=float, default=1.0, help="a catch: error below")
     carlo.add_argument("--chunk", type=int, default=1024, help="throws per compiled batch")
     carlo.add_argument("--out", default="out/montecarlo", help="output folder")

@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
 from boomerang_jax import integrate, jsonio  # noqa: E402
-from boomerang_jax.models import SpinAveraged, TimeAccurate  # noqa: E402
+from boomerang_jax.models import MODELS, SpinAveraged, TimeAccurate  # noqa: E402
 from boomerang_jax.options import SOLVERS, SimulationOptions  # noqa: E402
 from boomerang_jax.throw import paper_throw  # noqa: E402
 from boomerang_jax.trajectory import simulate  # noqa: E402
@@ -285,12 +285,23 @@ def main():
             jax.block_until_ready(gradient(design, throw))
             singles[f"{key}_grad{suffix}_s"] = functools.partial(gradient, design, throw)
         results[f"{key}_adjoint"] = default
+
+        # The same flight with the Pitt-Peters inflow on (issue 14: at most 1.5x).
+        inflow_options = SimulationOptions(model=MODELS[model](inflow="pitt-peters"))
+        with_inflow = eqx.filter_jit(lambda d, t, o=inflow_options: simulate(d, t, o))
+        results[f"{key}_inflow_steps"] = int(
+            jax.block_until_ready(with_inflow(design, throw)).steps
+        )
+        singles[f"{key}_inflow_s_per_flight"] = functools.partial(with_inflow, design, throw)
     n_numbers = sum(np.size(x) for x in jax.tree_util.tree_leaves(eqx.filter(design, eqx.is_array)))
     results["design_numbers"] = int(n_numbers)
 
     results.update(interleaved_medians(singles, args.repeats))
     batch_times = interleaved_medians(batches, args.repeats, block=1)
     for key in ("time_accurate", "averaged"):
+        results[f"{key}_inflow_over_none"] = (
+            results[f"{key}_inflow_s_per_flight"] / results[f"{key}_s_per_flight"]
+        )
         results[f"{key}_batched_s_per_flight"] = batch_times[f"{key}_batch_s"] / args.batch
         other = other_adjoint(results[f"{key}_adjoint"])
         for suffix in ("", f"_{other}"):
@@ -358,6 +369,10 @@ def main():
         (f"gradient / forward, averaged ({r['averaged_adjoint']})",
          f"{r['averaged_grad_over_forward']:.1f}x"),
         ("  same, replay adjoint", f"{r['averaged_grad_replay_over_forward']:.1f}x"),
+        ("Pitt-Peters inflow on / off, one flight: time-accurate",
+         f"{r['time_accurate_inflow_over_none']:.2f}x ({r['time_accurate_inflow_steps']} steps)"),
+        ("  averaged",
+         f"{r['averaged_inflow_over_none']:.2f}x ({r['averaged_inflow_steps']} steps)"),
     ]  # fmt: skip
     us = lambda x: f"{x:.3g} us"  # noqa: E731
     kernels = {

@@ -26,8 +26,10 @@ from jaxtyping import Array, Bool, Float
 
 from .. import rotations
 from ..averaging import DiskGeometry, disk_geometry, element_moments, loads_from_moments
+from ..inflow import ActuatorDisk, Inflow, actuator_disk, as_inflow, quasi_steady
 from ..status import Status
 from ..throw import tip_speed_ratio
+from ..validation import DesignError
 from .base import AbstractFlightModel, Attitude, FlightParameters, SolverDefaults
 
 AVERAGING_MIN_CHI = 0.17  # tip-speed ratio omega R / |v_air| along the flight
@@ -91,6 +93,59 @@ def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_m
     return loads(rate)
 
 
+def _solve2(a, b):
+    """``a^-1 b`` for a 2x2 ``a`` (Cramer's rule); ``b`` a vector or a matrix."""
+    det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    adjugate = jnp.stack([jnp.stack([a[1, 1], -a[0, 1]]), jnp.stack([-a[1, 0], a[0, 0]])])
+    return adjugate @ b / det
+
+
+class AveragedLoadData(eqx.Module):
+    """The spin-averaged model's load data: the per-element constants of the revolution
+    average and the disk the blades sweep (for the inflow)."""
+
+    geometry: DiskGeometry
+    disk: ActuatorDisk
+
+
+def inflow_coupled_loads(data: AveragedLoadData, kind, speed, upflow, spin, spin_momentum,
+                         density):  # fmt: skip
+    """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
+    moment drives, in the quasi-steady inflow ``kind`` (`boomerang_jax.inflow`) its own
+    lift drives, the inflow frozen over the revolution.
+
+    The moments ``M1, M2`` and the thrust are affine in the transverse rate ``w`` and
+    the inflow ``v`` (the normal loads are linear in the upflow; the in-plane loads'
+    share of ``M1, M2`` through the elements' height is linearised, as in
+    `precession_coupled_loads`): one linearisation gives both. The precession
+    ``I33 omega w = S M_perp(w, v)`` makes ``w`` affine in ``v``; substituted, the
+    inflow's loads are ``Q0 - B v`` and `boomerang_jax.inflow.quasi_steady` solves for
+    ``v``.
+    """
+    g, radius = data.geometry, data.disk.radius
+    moments = element_moments(g, speed, spin)
+
+    def loads(rate, inflow):
+        return loads_from_moments(g, moments, upflow, density, rate, inflow, radius)
+
+    def driven(u):
+        out = loads(u[:2], u[2:])
+        return jnp.stack([out.moment[0], out.moment[1], out.force[2]])
+
+    base, linear = jax.linearize(driven, jnp.zeros(5))
+    jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(5))  # rows M1, M2, T; columns w, v
+    turn = jnp.array([[0.0, -1.0], [1.0, 0.0]])  # S: d1 -> d2
+    system = spin_momentum * jnp.eye(2) - turn @ jacobian[:2, :2]
+    rate_0 = _solve2(system, turn @ base[:2])
+    rate_per_inflow = _solve2(system, turn @ jacobian[:2, 2:])
+    # Q = [T, M_c / R, M_s / R] = [T, M2 / R, M1 / R]
+    select = jnp.array([[0.0, 0.0, 1.0], [0.0, 1.0 / radius, 0.0], [1.0 / radius, 0.0, 0.0]])
+    loads_0 = select @ (base + jacobian[:, :2] @ rate_0)
+    stiffness = -select @ (jacobian[:, :2] @ rate_per_inflow + jacobian[:, 2:])
+    inflow = quasi_steady(kind, loads_0, stiffness, speed, upflow, density, data.disk)
+    return loads(rate_0 + rate_per_inflow @ inflow, inflow)
+
+
 def _grid_derivative(values, times):
     """d values / dt on the uniform save grid: central differences inside the flight,
     one-sided at its ends (``times`` is inf after the end)."""
@@ -134,14 +189,25 @@ class SpinAveraged(AbstractFlightModel):
     steps and large vector field (README, Speed)."""
 
     min_spin: float = eqx.field(static=True, default=5.0)
+    inflow: Inflow = eqx.field(static=True, converter=as_inflow, default=Inflow())
 
     name = "averaged"
     resolves_spin = False
+
+    def __check_init__(self):
+        if self.inflow.dynamic:
+            raise DesignError(
+                f"inflow = {self.inflow.kind!r} needs the time-accurate model; the averaged "
+                "model freezes the inflow over a revolution (use pitt-peters)"
+            )
+
     whole_state_at_nodes = True
     defaults = SolverDefaults(2000, 401, 1e-3, 8, unrolled=False, adjoint="checkpointed")
 
-    def load_data(self, design, n_per_blade: int) -> DiskGeometry:
-        return disk_geometry(design.elements(n_per_blade), design.airfoil)
+    def load_data(self, design, n_per_blade: int) -> AveragedLoadData:
+        return AveragedLoadData(
+            disk_geometry(design.elements(n_per_blade), design.airfoil), actuator_disk(design)
+        )
 
     def initial_state(self, throw) -> GyroState:
         release = throw.release_state()
@@ -160,7 +226,14 @@ class SpinAveraged(AbstractFlightModel):
         d1, d2, d3, speed, upflow = disk_frame(y.axis, y.velocity - p.wind.at(y.position[2]))
         spin_inertia = p.inertia[2, 2]
         h = spin_inertia * y.spin
-        averaged = precession_coupled_loads(p.loads, speed, upflow, y.spin, h, p.air_density)
+        if self.inflow.active:
+            averaged = inflow_coupled_loads(
+                p.loads, self.inflow.kind, speed, upflow, y.spin, h, p.air_density
+            )
+        else:
+            averaged = precession_coupled_loads(
+                p.loads.geometry, speed, upflow, y.spin, h, p.air_density
+            )
         f, m = averaged.force, averaged.moment
         force = f[0] * d1 + f[1] * d2 + f[2] * d3
         moment = m[0] * d1 + m[1] * d2 + m[2] * d3

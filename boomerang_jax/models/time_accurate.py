@@ -19,28 +19,42 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .. import rotations
-from ..aero import LoadMatrices, load_matrices, total_loads
+from ..aero import LoadMatrices, assemble, load_matrices, onset, sectional_loads, total_loads
 from ..design import Airfoil
+from ..inflow import (
+    ActuatorDisk,
+    Inflow,
+    actuator_disk,
+    as_inflow,
+    dynamic_rate,
+    quasi_steady,
+    wake_coordinates,
+)
 from .base import AbstractFlightModel, Attitude, FlightParameters, SolverDefaults
 from .spin_averaged import SpinAveraged
 
 
 class RigidBodyState(eqx.Module):
     """Position and velocity of the CG (earth, m and m/s), body-to-earth unit quaternion,
-    body angular velocity (rad/s)."""
+    body angular velocity (rad/s); with dynamic inflow, its ``[v0, vc, vs]`` (m/s,
+    `boomerang_jax.inflow`)."""
 
     position: Float[Array, "3"]
     velocity: Float[Array, "3"]
     quaternion: Float[Array, "4"]
     omega: Float[Array, "3"]
+    inflow: Float[Array, "3"] | None = None
 
 
 class BladeLoadData(eqx.Module):
     """The time-accurate model's load data: the design's elements as constant load
-    matrices (`boomerang_jax.aero.LoadMatrices`) and its airfoil."""
+    matrices (`boomerang_jax.aero.LoadMatrices`), its airfoil, the elements' in-plane
+    positions from the CG (body frame, m) and the disk they sweep (for the inflow)."""
 
     matrices: LoadMatrices
     airfoil: Airfoil
+    positions: Float[Array, "n 2"]
+    disk: ActuatorDisk
 
 
 class TimeAccurate(AbstractFlightModel):
@@ -49,13 +63,71 @@ class TimeAccurate(AbstractFlightModel):
     its small vector field and thousands of steps (README, Speed); a save grid that
     resolves the spin's wobble."""
 
+    inflow: Inflow = eqx.field(static=True, converter=as_inflow, default=Inflow())
+
     name = "time-accurate"
     resolves_spin = True
     whole_state_at_nodes = False
     defaults = SolverDefaults(16384, 4001, 1e-4, 48, unrolled=True, adjoint="replay")
 
     def load_data(self, design, n_per_blade: int) -> BladeLoadData:
-        return BladeLoadData(load_matrices(design.elements(n_per_blade)), design.airfoil)
+        elements = design.elements(n_per_blade)
+        return BladeLoadData(
+            matrices=load_matrices(elements),
+            airfoil=design.airfoil,
+            positions=elements.position[..., :2].reshape(-1, 2),
+            disk=actuator_disk(design),
+        )
+
+    def _wake(self, data: BladeLoadData, air_velocity_b):
+        """In-plane air speed of the CG (m/s) and the inflow modes ``[1, x, y]`` at every
+        element, ``(3, n)`` (`boomerang_jax.inflow.wake_coordinates`)."""
+        speed = jnp.sqrt(air_velocity_b[0] ** 2 + air_velocity_b[1] ** 2 + 1e-24)
+        x, y = wake_coordinates(data.positions, air_velocity_b[:2] / speed, data.disk.radius)
+        return speed, jnp.stack([jnp.ones_like(x), x, y])
+
+    def induced_velocity(self, params: FlightParameters, air_velocity_b, v_n, v_z):
+        """The quasi-steady induced velocity at every element (m/s, down through the
+        rotation plane; `boomerang_jax.inflow`), from the instantaneous loads: the
+        normal loads are ``N0 - (dN/dV_z) v`` in the inflow ``v``."""
+        p, data = params, params.loads
+        m, foil = data.matrices, data.airfoil
+        speed, modes = self._wake(data, air_velocity_b)
+
+        def normal_at(upflow):
+            return sectional_loads(foil, v_n, upflow, m.twist, p.abs_eps)[0]
+
+        normal, slope = jax.jvp(normal_at, (v_z,), (jnp.ones_like(v_z),))
+        weight = p.air_density * m.scale
+        loads_0 = modes @ (weight * normal)
+        stiffness = (modes * (weight * slope)) @ modes.T
+        v = quasi_steady(
+            self.inflow.kind, loads_0, stiffness, speed, -air_velocity_b[2], p.air_density,
+            data.disk,
+        )  # fmt: skip
+        return v @ modes
+
+    def body_loads(self, params: FlightParameters, air_velocity_b, omega_b, inflow=None):
+        """Aerodynamic force and moment about the CG, body frame (N, N m), and the rate
+        of the dynamic inflow state ``inflow`` (None unless the inflow is dynamic)."""
+        p, data = params, params.loads
+        m = data.matrices
+        if not self.inflow.active:
+            loads = total_loads(m, data.airfoil, air_velocity_b, omega_b, p.air_density, p.abs_eps)
+            return loads, None
+        v_n, v_z = onset(m, air_velocity_b, omega_b)
+        if self.inflow.dynamic:
+            speed, modes = self._wake(data, air_velocity_b)
+            induced = inflow @ modes
+        else:
+            induced = self.induced_velocity(p, air_velocity_b, v_n, v_z)
+        normal, inplane = sectional_loads(data.airfoil, v_n, v_z - induced, m.twist, p.abs_eps)
+        loads = assemble(m, normal, inplane, p.air_density)
+        if not self.inflow.dynamic:
+            return loads, None
+        driving = modes @ (p.air_density * m.scale * normal)
+        rate = dynamic_rate(driving, inflow, speed, -air_velocity_b[2], p.air_density, data.disk)
+        return loads, rate
 
     def initial_state(self, throw) -> RigidBodyState:
         release = throw.release_state()
@@ -64,6 +136,7 @@ class TimeAccurate(AbstractFlightModel):
             velocity=release.velocity,
             quaternion=release.quaternion,
             omega=release.omega,
+            inflow=jnp.zeros(3) if self.inflow.dynamic else None,
         )
 
     def vector_field(self, t, y: RigidBodyState, params: FlightParameters) -> RigidBodyState:
@@ -71,9 +144,7 @@ class TimeAccurate(AbstractFlightModel):
         q = y.quaternion / jnp.linalg.norm(y.quaternion)
         body_to_earth = rotations.quat_to_matrix(q)
         air_velocity_b = body_to_earth.T @ (y.velocity - p.wind.at(y.position[2]))
-        force_b, moment_b = total_loads(
-            p.loads.matrices, p.loads.airfoil, air_velocity_b, y.omega, p.air_density, p.abs_eps
-        )
+        (force_b, moment_b), inflow_rate = self.body_loads(p, air_velocity_b, y.omega, y.inflow)
         if p.external_moment is not None:
             moment_b = moment_b + body_to_earth.T @ p.external_moment(t, y)
         omega_dot = p.inertia_inv @ (moment_b - jnp.cross(y.omega, p.inertia @ y.omega))
@@ -83,6 +154,7 @@ class TimeAccurate(AbstractFlightModel):
             velocity=body_to_earth @ force_b / p.mass + p.gravity_vector,
             quaternion=rotations.quat_derivative(q, y.omega) - drift * y.quaternion,
             omega=omega_dot,
+            inflow=inflow_rate,
         )
 
     def attitude(self, states: RigidBodyState, times) -> Attitude:
@@ -103,4 +175,4 @@ class TimeAccurate(AbstractFlightModel):
     @property
     def pilot(self) -> SpinAveraged:
         """The spin-averaged model of the same flight (a fraction of the cost)."""
-        return SpinAveraged()
+        return SpinAveraged(inflow=self.inflow.quasi_steady)

@@ -1,0 +1,219 @@
+"""Induced inflow through the spinning disk: momentum theory and Pitt-Peters.
+
+The blades sweep a disk of radius ``R`` (the tip radius about the CG) and area
+``A = pi R^2``. Their lift pushes the air down through it: an induced velocity ``v``
+along ``-d3`` that every element sees as less upflow, ``V_z - v``. The paper's BET has
+none (Sec. VI: "In order to achieve a non-zero C_Y, downwash and/or wake effects must be
+included"); this module adds it.
+
+Disk-wake frame. ``d3`` is the spin axis, ``d1`` the in-plane direction of the CG's
+velocity relative to the air, ``d2 = d3 x d1``; the wake leaves downstream, along
+``-d1``. An element at ``p`` (from the CG) has the wake coordinates
+``x = -(p . d1) / R`` (toward downstream: ``(r/R) cos psi_w`` with the rotor azimuth
+``psi_w`` measured from downstream) and ``y = (p . d2) / R`` (``+-(r/R) sin psi_w``, the
+sign set by the sense of rotation; the model is symmetric in ``y -> -y``, so the sense
+does not enter). The inflow is linear over the disk,
+
+    v(x, y) = v0 + vc x + vs y        (m/s, positive down through the disk).
+
+What drives it is the lift distribution's mean and first moments,
+``Q = [T, M_c / R, M_s / R] = sum_e N_e [1, x_e, y_e]`` (N: an element's force along
+``d3``); in terms of the aerodynamic moment about the CG in the disk frame,
+``M_c = M . d2`` and ``M_s = M . d1``.
+
+Quasi-steady Pitt-Peters (D. M. Pitt and D. A. Peters, "Theoretical prediction of
+dynamic-inflow derivatives", Vertica 5, 1981; in the form of D. A. Peters and
+N. HaQuang, "Dynamic inflow for practical applications", J. AHS 33(4), 1988),
+dimensional: ``rho A [v0, vc, vs] = L V^-1 Q`` with
+
+    L = [[1/2,          -15 pi X / 64,               0                 ],
+         [15 pi X / 64,  4 cos(chi) / (1 + cos(chi)), 0                 ],
+         [0,             0,                           4 / (1 + cos(chi))]],
+    V = diag(V_T, V_m, V_m),
+
+``lambda = v0 - V_z`` the through-flow (down), ``V_T = sqrt(V_par^2 + lambda^2)`` the
+total speed at the disk, ``V_m = (V_par^2 + lambda (lambda + v0)) / V_T`` the mass-flow
+parameter of the moments, ``chi`` the wake skew angle from the disk normal
+(``tan chi = V_par / lambda``) and ``X = tan(chi / 2) = V_par / (V_T + lambda)``. The
+signs: ``Q`` weights the lift by each inflow mode itself (lift toward downstream drives
+downwash there, so the diagonal is positive). In the helicopter convention, a pitching
+moment positive nose-up (``C_M = -M_c``, lift toward upstream), ``L`` is the symmetric
+matrix Peters and HaQuang print (with ``-4 cos(chi) / (1 + cos(chi))`` on its diagonal);
+here the coupling of ``v0`` and ``M_c`` changes sign. (Reading the symmetric matrix
+with the mode signs instead would make ``L`` singular near ``chi = 78 deg``, in the
+middle of boomerang flight; with the right signs its ``(0, c)`` block has determinant
+``1 - X^2 + (15 pi X / 64)^2``, positive up to ``chi = 112 deg``.)
+
+The kinds, in order of what they add:
+
+- ``"none"``: no inflow (the paper's BET).
+- ``"uniform"``: ``v0`` alone, Glauert's momentum theory for a disk in oblique flow,
+  ``v0 = T / (2 rho A V_T)`` (hover: ``sqrt(T / (2 rho A))``; edgewise, ``V_par >> v0``:
+  ``T / (2 rho A V_par)``).
+- ``"linear"``: the thrust-driven column of ``L``: ``v0`` as above and the skewed-wake
+  gradient ``vc = kx v0``, ``kx = 15 pi X / 32`` (Pitt-Peters; Coleman's ``kx = X``,
+  R. P. Coleman et al., NACA Rep. 800, 1945, is 0.68 of it). Drees' fit,
+  ``kx = 4/3 (1 - cos chi - 1.8 mu^2) / sin chi``, changes sign near ``mu ~ 0.75`` and
+  is unusable at a boomerang's ``mu = V / (omega R) ~ 1-3``.
+- ``"pitt-peters"``: all of ``L``: the roll and pitch moments drive the gradients too.
+- ``"dynamic-pitt-peters"`` (time-accurate model only): the same with the inflow as
+  three states, ``rho A R M dv/dt = Q - rho A (L V^-1)^-1 v``, Pitt and Peters' apparent
+  masses ``M = diag(128 / (75 pi), 16 / (45 pi), 16 / (45 pi))`` (in the mode signs);
+  its steady state is the quasi-steady model. The time constants ``R M_k (L V^-1)_kk``
+  are a few milliseconds at boomerang speeds, under a tenth of a revolution.
+
+Solving it. The loads depend on the inflow; for the linear BET the normal loads are
+affine in it, ``Q(v) = Q0 - B v``, and the caller supplies ``Q0`` and ``B``. With ``L``
+frozen the system is linear (the closed form); ``L`` depends on ``v0`` through ``V_T``,
+``V_m`` and ``chi``, which a few Newton steps polish. The gradient is the implicit one:
+a last Newton step from the converged, gradient-stopped point carries the derivative
+``dv/dtheta = -J^-1 dR/dtheta`` exactly.
+"""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from .validation import DesignError
+
+INFLOW_KINDS = ("none", "uniform", "linear", "pitt-peters", "dynamic-pitt-peters")
+APPARENT_MASS = (128.0 / (75.0 * math.pi), 16.0 / (45.0 * math.pi), 16.0 / (45.0 * math.pi))
+NEWTON_STEPS = 3  # after the closed form; quadratic convergence leaves rounding error
+
+
+class ActuatorDisk(eqx.Module):
+    """The disk the blades sweep: tip radius about the CG (m) and area ``pi R^2`` (m^2)."""
+
+    radius: Float[Array, ""]
+    area: Float[Array, ""]
+
+
+def actuator_disk(design) -> ActuatorDisk:
+    """The disk of ``design``: radius the largest in-plane distance of a blade tip's
+    mid-chord point from the CG."""
+    from .geometry import blade_lines
+
+    lines = blade_lines(design.planform, design.handedness)
+    tips = lines.root + design.planform.span[:, None] * lines.direction
+    cg = design.mass_properties().cg
+    radius = jnp.max(jnp.linalg.norm(tips - cg[:2], axis=-1))
+    return ActuatorDisk(radius=radius, area=jnp.pi * radius**2)
+
+
+class Inflow(eqx.Module):
+    """Which induced-inflow model (module docstring): ``kind`` one of `INFLOW_KINDS`."""
+
+    kind: str = eqx.field(static=True, default="none")
+
+    def __check_init__(self):
+        if self.kind not in INFLOW_KINDS:
+            raise DesignError(f"inflow = {self.kind!r}; allowed: {', '.join(INFLOW_KINDS)}")
+
+    @property
+    def active(self) -> bool:
+        return self.kind != "none"
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether the inflow is a state (``"dynamic-pitt-peters"``)."""
+        return self.kind == "dynamic-pitt-peters"
+
+    @property
+    def quasi_steady(self) -> "Inflow":
+        """The quasi-steady model with the same steady state (itself if it is one)."""
+        return Inflow("pitt-peters") if self.dynamic else self
+
+    def __str__(self) -> str:
+        return self.kind
+
+
+def as_inflow(inflow: "Inflow | str") -> Inflow:
+    """An inflow model given as itself or by its kind."""
+    return inflow if isinstance(inflow, Inflow) else Inflow(inflow)
+
+
+def _safe_div(num, den, tiny=1e-12):
+    ok = jnp.abs(den) > tiny
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
+
+
+def gain_matrix(kind: str, v0, speed_inplane, upflow) -> Float[Array, "3 3"]:
+    """``L V^-1`` of the module docstring (s/m), with the columns and rows ``kind``
+    leaves out set to zero; ``v0`` the uniform inflow (m/s), ``speed_inplane`` ``V_par``
+    and ``upflow`` ``V_z`` (m/s)."""
+    through = v0 - upflow
+    total = jnp.sqrt(speed_inplane**2 + through**2 + 1e-24)
+    cos_chi = through / total
+    tan_half = _safe_div(speed_inplane, total + through)
+    mass_flow = (speed_inplane**2 + through * (through + v0)) / total
+    coupling = 15.0 * math.pi / 64.0 * tan_half
+    zero = 0.0 * total
+    if kind == "uniform":
+        rows = [[0.5 / total, zero, zero], [zero, zero, zero], [zero, zero, zero]]
+    elif kind == "linear":
+        rows = [[0.5 / total, zero, zero], [coupling / total, zero, zero], [zero, zero, zero]]
+    elif kind == "pitt-peters":
+        rows = [
+            [0.5 / total, -coupling / mass_flow, zero],
+            [coupling / total, 4.0 * cos_chi / ((1.0 + cos_chi) * mass_flow), zero],
+            [zero, zero, 4.0 / ((1.0 + cos_chi) * mass_flow)],
+        ]
+    else:
+        raise DesignError(f"inflow = {kind!r}; allowed: {', '.join(INFLOW_KINDS[1:])} here")
+    return jnp.stack([jnp.stack(r) for r in rows])
+
+
+def _solve3(a, b):
+    """``a^-1 b`` for a 3x3 ``a`` by the adjugate (no LAPACK call in the hot path)."""
+    c0, c1, c2 = a[:, 0], a[:, 1], a[:, 2]
+    adj = jnp.stack([jnp.cross(c1, c2), jnp.cross(c2, c0), jnp.cross(c0, c1)])
+    return adj @ b / jnp.dot(c0, jnp.cross(c1, c2))
+
+
+def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, disk):
+    """The inflow ``[v0, vc, vs]`` (m/s) solving ``rho A v = L V^-1 (Q0 - B v)``.
+
+    Args:
+        kind: one of `INFLOW_KINDS` except "none".
+        loads_0: ``Q0 = [T, M_c / R, M_s / R]`` at zero inflow (N).
+        stiffness: ``B = -dQ/dv`` (N s/m), the loads' response to the inflow.
+        speed_inplane, upflow: ``V_par`` and ``V_z`` of the CG (m/s).
+        density: air density (kg/m^3).
+        disk: `ActuatorDisk`.
+    """
+    rho_a = density * disk.area
+
+    def residual(v, q0, b, speed, up, rho_a):
+        return rho_a * v - gain_matrix(kind, v[0], speed, up) @ (q0 - b @ v)
+
+    args = (loads_0, stiffness, speed_inplane, upflow, rho_a)
+    fixed = jax.lax.stop_gradient(args)
+    q0, b, speed, up, ra = fixed
+    hover = jnp.sqrt(jnp.abs(q0[0]) / (2.0 * ra))
+    start = q0[0] / (2.0 * ra * jnp.sqrt(speed**2 + up**2 + hover**2 + 1e-24) + b[0, 0])
+    gain = gain_matrix(kind, start, speed, up)
+    v = _solve3(ra * jnp.eye(3) + gain @ b, gain @ q0)  # the closed form, L frozen
+    jacobian = jax.jacfwd(residual)
+    for _ in range(NEWTON_STEPS):
+        v = v - _solve3(jacobian(v, *fixed), residual(v, *fixed))
+    v = jax.lax.stop_gradient(v)
+    return v - _solve3(jax.lax.stop_gradient(jacobian(v, *fixed)), residual(v, *args))
+
+
+def wake_coordinates(positions_xy, d1_xy, radius):
+    """Wake coordinates ``(x, y)`` of in-plane positions (module docstring): ``x``
+    downstream, ``y`` along ``d2 = d3 x d1``, both over ``R``."""
+    d2 = jnp.stack([-d1_xy[1], d1_xy[0]])
+    return -(positions_xy @ d1_xy) / radius, (positions_xy @ d2) / radius
+
+
+def dynamic_rate(loads, v, speed_inplane, upflow, density, disk):
+    """``dv/dt`` (m/s^2) of the dynamic Pitt-Peters inflow ``v = [v0, vc, vs]`` under the
+    loads ``Q = [T, M_c / R, M_s / R]`` (N): ``rho A R M dv/dt = Q - rho A (L V^-1)^-1 v``
+    (module docstring)."""
+    rho_a = density * disk.area
+    gain = gain_matrix("pitt-peters", v[0], speed_inplane, upflow)
+    return (loads - rho_a * _solve3(gain, v)) / (rho_a * disk.radius * jnp.asarray(APPARENT_MASS))
