@@ -6,9 +6,10 @@ to the air is ``v = vel_b + omega_b x p``. In the section (normal to the mid-cho
 
 - ``V_n = v . t``: chordwise onset speed, positive when the leading edge goes first
   (Eqn 27 for the paper's radial blade: ``V cos(psi) + omega r``);
-- ``V_z = -v . b3``: upflow through the rotation plane, positive when the air meets
-  the lower surface (Eqn 29, ``V_z = V sin(alpha)``); a nose-up twist ``tau`` adds
-  ``tau V_n`` (the onset turned into section axes).
+- ``V_z = -v . n``: upflow through the section (``n = b3``, the rotation plane's
+  normal, without dihedral), positive when the air meets the lower surface (Eqn 29,
+  ``V_z = V sin(alpha)``); a nose-up twist ``tau`` adds ``tau V_n`` (the onset turned
+  into section axes).
 
 Spanwise flow is ignored (independence principle). The sectional model is the paper's
 linearised BET, consistent to first order in ``V_z / |V_n|`` (Eqns 26, 30, 31):
@@ -33,6 +34,8 @@ of the loads above are expanded on the basis before smoothing, which changes a t
 section's in-plane load by ``O(k eps^2)``); with ``abs_eps = 0`` the exact functions are
 used (their gradients stay finite: 0 at 0).
 """
+
+import math
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -120,8 +123,9 @@ class ElementLoads(eqx.Module):
 
 
 def element_loads(
-    elements, airfoil, vel_b, omega_b, air_density, abs_eps: float = 0.0, induced=None
-) -> ElementLoads:
+    elements, airfoil, vel_b, omega_b, air_density, abs_eps: float = 0.0, induced=None,
+    pitching: bool = False,
+) -> ElementLoads:  # fmt: skip
     """Instantaneous blade-element loads.
 
     Args:
@@ -133,17 +137,27 @@ def element_loads(
         abs_eps: smoothing of ``|V_n|`` (m/s), see the module docstring.
         induced: optional induced velocity down through the rotation plane at every
             element (m/s, `boomerang_jax.inflow`), taken off its upflow.
+        pitching: add the linear section's pitching moment about the mid-chord
+            (`linear_pitching_moment`) along each element's mid-chord line ``t x n``.
     """
-    p = elements.position
+    p, n = elements.position, elements.normal
     v = vel_b + jnp.cross(omega_b, p)
     v_n = jnp.sum(v * elements.chord_dir, axis=-1)
-    v_z = -v[..., 2] if induced is None else -v[..., 2] - induced
+    v_z = -jnp.sum(v * n, axis=-1)
+    if induced is not None:  # down along b3: its component along the section normal
+        v_z = v_z - induced * n[..., 2]
     normal, inplane = sectional_loads(airfoil, v_n, v_z, elements.twist, abs_eps)
     scale = 0.5 * air_density * elements.chord * elements.width
-    force = (scale * normal)[..., None] * jnp.array([0.0, 0.0, 1.0]) + (scale * inplane)[
-        ..., None
-    ] * elements.chord_dir
-    return ElementLoads(force=force, moment=jnp.cross(p, force))
+    force = (scale * normal)[..., None] * n + (scale * inplane)[..., None] * elements.chord_dir
+    moment = jnp.cross(p, force)
+    if pitching:
+        m = linear_pitching_moment(airfoil, v_n, v_z, elements.twist, abs_eps)
+        span_dir = jnp.cross(elements.chord_dir, n)
+        moment = (
+            moment
+            + (0.5 * air_density * elements.chord**2 * elements.width * m)[..., None] * span_dir
+        )
+    return ElementLoads(force=force, moment=moment)
 
 
 class LoadMatrices(eqx.Module):
@@ -164,7 +178,7 @@ class LoadMatrices(eqx.Module):
 def load_matrices(elements) -> LoadMatrices:
     p = elements.position.reshape(-1, 3)
     t = elements.chord_dir.reshape(-1, 3)
-    z = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0]), p.shape)
+    z = elements.normal.reshape(-1, 3)
     p_cross_t, p_cross_z = jnp.cross(p, t), jnp.cross(p, z)
     onset = jnp.stack([jnp.concatenate([t, p_cross_t], -1), -jnp.concatenate([z, p_cross_z], -1)])
     assembly = jnp.stack(
@@ -195,3 +209,80 @@ def total_loads(matrices: LoadMatrices, airfoil, vel_b, omega_b, air_density, ab
     v_n, v_z = onset(matrices, vel_b, omega_b)
     normal, inplane = sectional_loads(airfoil, v_n, v_z, matrices.twist, abs_eps)
     return assemble(matrices, normal, inplane, air_density)
+
+
+# -- the section beyond linear: stall, drag to 90 deg, reversed flow, pitching moment ---------
+STALL_BLEND_WIDTH = 3.0 * math.pi / 180.0  # rad; the attached-to-flat-plate blend (a choice)
+SATURATION_POWER = 4.0  # of the smooth saturation of the attached lift at C_l,max
+
+
+def _sigmoid(x):
+    return 0.5 * (1.0 + jnp.tanh(0.5 * x))
+
+
+def _safe_atan2(y, x):
+    ok = x * x + y * y > 1e-24
+    return jnp.where(ok, jnp.arctan2(jnp.where(ok, y, 0.0), jnp.where(ok, x, 1.0)), 0.0)
+
+
+def attached_share(airfoil, alpha):
+    """The weight ``sigma`` of the attached polar, 1 between the stall angles and 0 past
+    them (and in reversed flow): ``sigma = s(4 (a+ + w - alpha) / w) s(4 (alpha - a- +
+    w) / w)``, ``s`` the logistic function, ``a+-`` the angles where the linear lift
+    reaches ``+-C_l,max`` and ``w`` = `STALL_BLEND_WIDTH`: from 98% at ``a+`` to 2% at
+    ``a+ + 2 w``."""
+    cl0, cla, cl_max = airfoil.cl0, airfoil.cl_alpha, airfoil.cl_max
+    upper, lower = (cl_max - cl0) / cla, (-cl_max - cl0) / cla
+    w = STALL_BLEND_WIDTH
+    return _sigmoid(4.0 * (upper + w - alpha) / w) * _sigmoid(4.0 * (alpha - lower + w) / w)
+
+
+def stall_coefficients(airfoil, alpha):
+    """Section ``C_l``, ``C_d`` and ``C_m`` about the mid-chord (the element's point,
+    nose-up positive) at any angle of attack ``alpha`` (rad, in (-pi, pi]; reversed flow
+    near +-pi).
+
+    Attached, the linear polar with its lift saturating smoothly at ``+-C_l,max``:
+    ``C_l,att = C_l,lin / (1 + (C_l,lin / C_l,max)^p)^(1/p)`` (p = `SATURATION_POWER`),
+    ``C_l,lin = C_l0 + C_la alpha``; ``C_d0 + k alpha^2``; ``C_m0 + C_ma alpha`` about
+    the quarter chord plus the normal force's arm to the mid-chord, ``C_n / 4``.
+    Separated, the flat plate: ``C_l = C_d90 sin(alpha) cos(alpha)``,
+    ``C_d = C_d0 + (C_d90 - C_d0) sin^2(alpha)``, centre of pressure at the mid-chord
+    (``C_m = 0``). The two blend with `attached_share`.
+    """
+    cl_lin = airfoil.cl0 + airfoil.cl_alpha * alpha
+    p = SATURATION_POWER
+    cl_att = cl_lin / (1.0 + (cl_lin / airfoil.cl_max) ** p) ** (1.0 / p)
+    cd_att = airfoil.cd0 + airfoil.cd_alpha2 * alpha**2
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    normal_att = cl_att * c + cd_att * s
+    cm_att = airfoil.cm0 + airfoil.cm_alpha * alpha + 0.25 * normal_att
+    sigma = attached_share(airfoil, alpha)
+    cl = sigma * cl_att + (1.0 - sigma) * airfoil.cd90 * s * c
+    cd = sigma * cd_att + (1.0 - sigma) * (airfoil.cd0 + (airfoil.cd90 - airfoil.cd0) * s * s)
+    return cl, cd, sigma * cm_att
+
+
+def stall_sectional_loads(airfoil, v_n, v_z, twist, eps: float = 0.0):
+    """Normal (+b3), in-plane (toward the leading edge) loads per unit span over
+    ``rho c / 2``, and the pitching moment per unit span over ``rho c^2 / 2``, with
+    `stall_coefficients` at ``alpha = atan2(V_z, V_n) + twist``, for any onset (reversed
+    flow included). Lift is normal to the onset and drag along it:
+    ``normal = U (C_l V_n + C_d V_z)``, ``inplane = U (C_l V_z - C_d V_n)``, ``U^2 =
+    V_n^2 + V_z^2 (+ eps^2)``. For small ``V_z / V_n`` it is `sectional_loads` to first
+    order below the stall."""
+    speed_sq = v_n * v_n + v_z * v_z + eps * eps
+    speed = jnp.sqrt(speed_sq)
+    cl, cd, cm = stall_coefficients(airfoil, _safe_atan2(v_z, v_n) + twist)
+    return speed * (cl * v_n + cd * v_z), speed * (cl * v_z - cd * v_n), speed_sq * cm
+
+
+def linear_pitching_moment(airfoil, v_n, v_z, twist, eps: float = 0.0):
+    """The linear section's pitching moment about the mid-chord per unit span over
+    ``rho c^2 / 2``: ``(C_m0 + C_l0 / 4) V_n^2 + (C_ma + C_la / 4) |V_n| (V_z + twist
+    V_n)``, consistent with `sectional_loads` (first order in ``V_z / |V_n|``; the
+    normal force's arm from the quarter chord to the mid-chord is ``c / 4``)."""
+    upflow = v_z + twist * v_n
+    return (airfoil.cm0 + 0.25 * airfoil.cl0) * v_n * v_n + (
+        airfoil.cm_alpha + 0.25 * airfoil.cl_alpha
+    ) * smooth_abs(v_n, eps) * upflow

@@ -121,10 +121,14 @@ class DiskGeometry(eqx.Module):
     scale: Float[Array, " n"]
     twist: Float[Array, " n"]
     airfoil: Airfoil
+    pitch_scale: Float[Array, " n"]  # c^2 width / 2
+    cos_dihedral: Float[Array, " n"]
+    sin_dihedral: Float[Array, " n"]
 
 
 def disk_geometry(elements, airfoil) -> DiskGeometry:
     p, t = elements.position.reshape(-1, 3), elements.chord_dir.reshape(-1, 3)
+    normal = elements.normal.reshape(-1, 3)  # cos(G) d3 - sin(G) u, u = t x d3 = -(d3 x t)
     n = jnp.stack([-t[:, 1], t[:, 0], jnp.zeros_like(t[:, 0])], -1)  # d3 x t
     return DiskGeometry(
         p_t=jnp.sum(p * t, -1),
@@ -133,10 +137,13 @@ def disk_geometry(elements, airfoil) -> DiskGeometry:
         scale=0.5 * (elements.chord * elements.width).reshape(-1),
         twist=elements.twist.reshape(-1),
         airfoil=airfoil,
+        pitch_scale=0.5 * (elements.chord**2 * elements.width).reshape(-1),
+        cos_dihedral=normal[:, 2],
+        sin_dihedral=jnp.sum(normal * n, -1),
     )
 
 
-def element_moments(geometry: DiskGeometry, speed_inplane, omega):
+def element_moments(geometry: DiskGeometry, speed_inplane, omega, pitching: bool = False):
     """The rate-free, costly part of the revolution average, per element.
 
     With ``V_n = A cos(phi) + B`` (``A`` the in-plane speed, ``B = omega (d3 x p) . t =
@@ -144,7 +151,9 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega):
     polynomials P (`boomerang_jax.aero.section_load_polynomial`):
     ``C[l][m][k] = sum_f P_l[m, f] <f cos^k>`` for the normal (``l = 0``) and in-plane
     (``l = 1``) loads, the ``V_z^m`` coefficient, ``k = 0..3``; nested lists of
-    per-element arrays (the normal ``m = 2`` entries are 0).
+    per-element arrays (the normal ``m = 2`` entries are 0). With ``pitching``, a third
+    entry (``l = 2``) holds the linear section's pitching moment
+    (`boomerang_jax.aero.linear_pitching_moment`) alike.
 
     P is sparse and written out here (tests/test_averaging.py checks it against the
     dense contraction). Per-element arrays with the small axes unrolled, not one
@@ -166,19 +175,33 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega):
         [-2.0 * kd * tau * m[k][1] + cl0 * m[k][3] for k in range(4)],
         [-kd * m[k][4] for k in range(4)],
     ]
-    return [normal, inplane]
+    if not pitching:
+        return [normal, inplane]
+    cm0 = foil.cm0 + 0.25 * cl0
+    cma = foil.cm_alpha + 0.25 * foil.cl_alpha
+    moment = [
+        [cm0 * m[k][0] + cma * tau * m[k][2] for k in range(4)],
+        [cma * m[k][1] for k in range(4)],
+        [0.0] * 4,
+    ]
+    return [normal, inplane, moment]
 
 
 def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density,
-                       transverse_rate=None, inflow=None, disk_radius=None):  # fmt: skip
-    """The revolution-averaged loads from `element_moments`, for an upflow (m/s), an
-    optional transverse rate ``(w1, w2)`` (rad/s) of the disk and an optional frozen
-    inflow ``(v0, vc, vs)`` (m/s) over a disk of radius ``disk_radius`` (m) (see
-    `averaged_loads`).
+                       transverse_rate=None, inflow=None, disk_radius=None, *,
+                       speed_inplane, omega):  # fmt: skip
+    """The revolution-averaged loads from `element_moments` (made at ``speed_inplane``
+    and ``omega``), for an upflow (m/s), an optional transverse rate ``(w1, w2)``
+    (rad/s) of the disk and an optional frozen inflow ``(v0, vc, vs)`` (m/s) over a disk
+    of radius ``disk_radius`` (m) (see `averaged_loads`).
 
     The element's upflow is ``z = z0 + zc cos(phi) + zs sin(phi)``; averages weighted by
     odd powers of ``sin`` vanish and ``sin^2 = 1 - cos^2``, so ``<l w>`` for the weights
-    ``w = (1, cos, sin)`` are short sums of the ``C[l][m][k]``.
+    ``w = (1, cos, sin)`` are short sums of the ``C[l][m][k]``. With dihedral ``G`` the
+    section normal is ``n = cos(G) d3 - sin(G) u`` (``u`` the in-plane span direction,
+    ``sin(phi) d1 - cos(phi) d2``): the upflow ``-v . n`` becomes ``cos(G) z +
+    sin(G) (A sin(phi) - omega p_t)``, still of that form, and the normal load acts along
+    ``n`` (the rate's share through ``sin(G)``, second order, is neglected).
     """
     g = geometry
     z0, zc, zs = upflow, 0.0, 0.0
@@ -192,6 +215,10 @@ def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density,
         z0 = z0 - v0
         zc = zc + (vc * g.p_t - vs * g.p_n) / disk_radius
         zs = zs - (vc * g.p_n + vs * g.p_t) / disk_radius
+    cos_g, sin_g = g.cos_dihedral, g.sin_dihedral
+    z0 = cos_g * z0 - sin_g * omega * g.p_t
+    zc = cos_g * zc
+    zs = cos_g * zs + sin_g * speed_inplane
 
     def weighted(c, k):
         """``<l cos^k>`` for ``l = sum_m C_m z^m`` (k = 0: the mean, 1: the cosine)."""
@@ -211,27 +238,41 @@ def loads_from_moments(geometry: DiskGeometry, moments, upflow, air_density,
         )
 
     scale = air_density * g.scale
-    normal, inplane = moments
+    normal, inplane = moments[:2]
     mean_n, cos_n, sin_n = (
         scale * x for x in (weighted(normal, 0), weighted(normal, 1), sine(normal))
     )
     mean_i, cos_i, sin_i = (
         scale * x for x in (weighted(inplane, 0), weighted(inplane, 1), sine(inplane))
     )
-    force = jnp.stack([jnp.sum(cos_i), jnp.sum(sin_i), jnp.sum(mean_n)])
-    moment = jnp.stack(
+    # The normal load along n = cos(G) d3 - sin(G) u: p x u = -p_t d3 + p_z t.
+    force = jnp.stack(
         [
-            jnp.sum(g.p_n * cos_n + g.p_t * sin_n - g.p_z * sin_i),
-            jnp.sum(g.p_n * sin_n - g.p_t * cos_n + g.p_z * cos_i),
-            jnp.sum(-g.p_n * mean_i),
+            jnp.sum(cos_i - sin_g * sin_n),
+            jnp.sum(sin_i + sin_g * cos_n),
+            jnp.sum(cos_g * mean_n),
         ]
     )
+    moment = jnp.stack(
+        [
+            jnp.sum(cos_g * (g.p_n * cos_n + g.p_t * sin_n) - g.p_z * (sin_i + sin_g * cos_n)),
+            jnp.sum(cos_g * (g.p_n * sin_n - g.p_t * cos_n) + g.p_z * (cos_i - sin_g * sin_n)),
+            jnp.sum(-g.p_n * mean_i + sin_g * g.p_t * mean_n),
+        ]
+    )
+    if len(moments) == 3:  # the pitching moment m about the span cos(G) u + sin(G) d3
+        pitch = air_density * g.pitch_scale
+        m_sin, m_cos = pitch * sine(moments[2]), pitch * weighted(moments[2], 1)
+        m_mean = pitch * weighted(moments[2], 0)
+        moment = moment + jnp.stack(
+            [jnp.sum(cos_g * m_sin), -jnp.sum(cos_g * m_cos), jnp.sum(sin_g * m_mean)]
+        )
     return DiskLoads(force=force, moment=moment)
 
 
 def averaged_loads(
     elements, airfoil, speed_inplane, upflow, omega, air_density, transverse_rate=None,
-    inflow=None, disk_radius=None,
+    inflow=None, disk_radius=None, pitching: bool = False,
 ) -> DiskLoads:  # fmt: skip
     """Exact revolution average of the blade-element loads.
 
@@ -252,12 +293,14 @@ def averaged_loads(
             ``x = -(p . d1) / R``, ``y = (p . d2) / R`` (`boomerang_jax.inflow`), over a
             disk of radius ``disk_radius`` (m). It, too, is a sinusoid in each element's
             phase, so the average stays exact.
+        pitching: add the linear section's pitching moment (exact too).
     """
     geometry = disk_geometry(elements, airfoil)
-    moments = element_moments(geometry, speed_inplane, omega)
+    moments = element_moments(geometry, speed_inplane, omega, pitching)
     return loads_from_moments(
-        geometry, moments, upflow, air_density, transverse_rate, inflow, disk_radius
-    )
+        geometry, moments, upflow, air_density, transverse_rate, inflow, disk_radius,
+        speed_inplane=speed_inplane, omega=omega,
+    )  # fmt: skip
 
 
 class Coefficients(eqx.Module):
@@ -298,7 +341,8 @@ def averaged_coefficients(design, chi, alpha, n_per_blade: int = 16) -> Coeffici
 
 
 def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths,
-                  transverse_rate=(0.0, 0.0), inflow=None, disk_radius=None):  # fmt: skip
+                  transverse_rate=(0.0, 0.0), inflow=None, disk_radius=None,
+                  pitching: bool = False):  # fmt: skip
     """Instantaneous loads per blade as the body turns through ``azimuths`` (rad).
 
     The body is rotated by each azimuth about d3 (from its planform orientation, b1 =
@@ -319,7 +363,7 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
             induced = inflow[0] + inflow[1] * x + inflow[2] * y
         loads = element_loads(
             elements, airfoil, body_to_disk.T @ vel_d, body_to_disk.T @ omega_d, air_density,
-            induced=induced,
+            induced=induced, pitching=pitching,
         )  # fmt: skip
         per_blade = lambda x: jnp.sum(x, axis=1) @ body_to_disk.T  # noqa: E731
         return per_blade(loads.force), per_blade(loads.moment)
@@ -330,14 +374,14 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
 
 def revolution_average_by_quadrature(elements, airfoil, speed_inplane, upflow, omega,
         air_density, transverse_rate=(0.0, 0.0), n_azimuth: int = 720, inflow=None,
-        disk_radius=None) -> DiskLoads:  # fmt: skip
+        disk_radius=None, pitching: bool = False) -> DiskLoads:  # fmt: skip
     """Brute-force revolution average: instantaneous loads at ``n_azimuth`` equally spaced
     body azimuths (periodic trapezoid rule). An independent check of `averaged_loads`;
     it converges as ``n_azimuth^-2`` because of the ``|V_n|`` kinks."""
     azimuths = 2.0 * jnp.pi * jnp.arange(n_azimuth) / n_azimuth
     sweep = azimuth_sweep(
         elements, airfoil, speed_inplane, upflow, omega, air_density, azimuths, transverse_rate,
-        inflow, disk_radius,
+        inflow, disk_radius, pitching,
     )  # fmt: skip
     return DiskLoads(
         force=jnp.mean(jnp.sum(sweep.force, 1), 0), moment=jnp.mean(jnp.sum(sweep.moment, 1), 0)

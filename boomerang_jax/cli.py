@@ -74,10 +74,14 @@ def _theory(args) -> int:
 
 
 def _model_from_args(args):
-    """The flight model of ``--model`` with the inflow of ``--inflow``."""
+    """The flight model of ``--model`` with ``--inflow``, ``--pitching-moment`` and
+    ``--stall``."""
     from .models import MODELS
 
-    return MODELS[args.model](inflow=args.inflow)
+    kwargs = dict(inflow=args.inflow, pitching_moment=args.pitching_moment)
+    if args.stall:
+        kwargs["stall"] = True
+    return MODELS[args.model](**kwargs)
 
 
 def _throw_from_args(args, design):
@@ -220,6 +224,8 @@ def _flight_record(design, throw, options, flight, warnings) -> dict:
         "design": design.name,
         "model": options.model.name,
         "inflow": str(options.model.inflow),
+        "stall": bool(options.model.stall),
+        "pitching_moment": bool(options.model.pitching_moment),
         "outcome": flight.status_name(),
         "succeeded": bool(flight.succeeded),
         "within_model_validity": bool(flight.within_validity),
@@ -334,6 +340,16 @@ def build_parser() -> argparse.ArgumentParser:
             "--inflow", choices=INFLOW_KINDS, default="none",
             help="induced inflow through the disk (boomerang_jax.inflow; default none, the "
             "paper's BET: pair it with a 3D-fitted airfoil set, the others with a 2D one)",
+        )  # fmt: skip
+        command.add_argument(
+            "--pitching-moment", action="store_true",
+            help="add the section pitching moment about the mid-chord (C_m0 + C_ma alpha "
+            "about the quarter chord, and the lift's quarter-chord arm)",
+        )  # fmt: skip
+        command.add_argument(
+            "--stall", action="store_true",
+            help="the section beyond linear: stall at airfoil.cl_max, drag to 90 deg, "
+            "reversed flow (time-accurate model only)",
         )  # fmt: skip
 
     parser = argparse.ArgumentParser(

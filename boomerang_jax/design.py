@@ -39,6 +39,12 @@ class Airfoil(eqx.Module):
     ``cl0`` and ``cl_alpha`` (per rad) are the paper's Eqn 26; the sectional drag is
     ``cd0 + cd_alpha2 * alpha^2`` (``cd_alpha2`` per rad^2). ``thickness_ratio`` t/c and
     ``max_thickness_x`` (fraction of chord) define the section shape used for mass.
+
+    For the section beyond linear (`boomerang_jax.aero.stall_coefficients`, a model
+    switch): ``cl_max``, the lift where the section stalls (0: not given, and the stall
+    model refuses the design); ``cd90``, the drag normal to the flow (default 1.98, the
+    2D flat plate: S. F. Hoerner, *Fluid-Dynamic Drag*, 1965, Ch. 3); ``cm0`` and
+    ``cm_alpha`` (per rad), the pitching moment about the quarter chord, nose-up positive.
     """
 
     cl0: Float[Array, ""] = eqx.field(converter=_scalar)
@@ -47,6 +53,10 @@ class Airfoil(eqx.Module):
     cd_alpha2: Float[Array, ""] = eqx.field(converter=_scalar, default=0.0)
     thickness_ratio: Float[Array, ""] = eqx.field(converter=_scalar, default=0.12)
     max_thickness_x: Float[Array, ""] = eqx.field(converter=_scalar, default=0.35)
+    cl_max: Float[Array, ""] = eqx.field(converter=_scalar, default=0.0)
+    cd90: Float[Array, ""] = eqx.field(converter=_scalar, default=1.98)
+    cm0: Float[Array, ""] = eqx.field(converter=_scalar, default=0.0)
+    cm_alpha: Float[Array, ""] = eqx.field(converter=_scalar, default=0.0)
 
     def __check_init__(self):
         check_range("airfoil.cl0", self.cl0, low=-2.0, high=2.0)
@@ -55,6 +65,10 @@ class Airfoil(eqx.Module):
         check_range("airfoil.cd_alpha2", self.cd_alpha2, low=0.0, high=20.0, low_open=False)
         check_range("airfoil.thickness_ratio", self.thickness_ratio, low=0.0, high=0.5)
         check_range("airfoil.max_thickness_x", self.max_thickness_x, low=0.25, high=0.75)
+        check_range("airfoil.cl_max", self.cl_max, low=0.0, high=3.0, low_open=False)
+        check_range("airfoil.cd90", self.cd90, low=0.5, high=3.0)
+        check_range("airfoil.cm0", self.cm0, low=-0.5, high=0.5)
+        check_range("airfoil.cm_alpha", self.cm_alpha, low=-2.0, high=2.0, unit="/rad")
 
 
 class Planform(eqx.Module):
@@ -65,7 +79,8 @@ class Planform(eqx.Module):
     (b1) toward b2, ``sweep`` the turn of the mid-chord line back from that radial
     direction (against the rotation), ``offset`` the shift of the line toward the leading
     edge, ``root_radius`` the distance of its root from the hub, ``twist`` the linear
-    nose-up twist reached at the tip.
+    nose-up twist reached at the tip, ``dihedral`` the tilt of the mid-chord line up out
+    of the body plane (its coning; None: 0 for every blade).
     """
 
     span: Float[Array, " blades"] = eqx.field(converter=_per_blade)
@@ -76,9 +91,16 @@ class Planform(eqx.Module):
     offset: Float[Array, " blades"] = eqx.field(converter=_per_blade)
     root_radius: Float[Array, " blades"] = eqx.field(converter=_per_blade)
     twist: Float[Array, " blades"] = eqx.field(converter=_per_blade)
+    dihedral: Float[Array, " blades"] | None = eqx.field(
+        default=None, converter=lambda x: None if x is None else _per_blade(x)
+    )
 
     def __check_init__(self):
-        shapes = {name: getattr(self, name).shape for name in self.__dataclass_fields__}
+        shapes = {
+            name: getattr(self, name).shape
+            for name in self.__dataclass_fields__
+            if getattr(self, name) is not None
+        }
         n_blades = self.span.shape
         for name, shape in shapes.items():
             if shape != n_blades:
@@ -97,8 +119,13 @@ class Planform(eqx.Module):
             "twist": dict(
                 low=-30 * DEGREE, high=30 * DEGREE, low_open=False, high_open=False, **_DEG
             ),
+            "dihedral": dict(
+                low=-30 * DEGREE, high=30 * DEGREE, low_open=False, high_open=False, **_DEG
+            ),
         }
         for name, limits in fields.items():
+            if getattr(self, name) is None:
+                continue
             values = concrete(getattr(self, name))
             for i in range(0 if values is None else n_blades[0]):
                 check_range(f"blades[{i}].{name}", values[i], **limits)
@@ -106,6 +133,11 @@ class Planform(eqx.Module):
     @property
     def n_blades(self) -> int:
         return self.span.shape[0]
+
+    @property
+    def dihedral_angles(self) -> Float[Array, " blades"]:
+        """``dihedral``, zeros where not given (rad)."""
+        return jnp.zeros_like(self.span) if self.dihedral is None else self.dihedral
 
 
 class Ballast(eqx.Module):
@@ -223,8 +255,7 @@ class Design(eqx.Module):
         """
         if self.reference is not None:
             return self.reference
-        lines = geometry.blade_lines(self.planform, self.handedness)
-        tips = lines.root + self.planform.span[:, None] * lines.direction
+        tips = geometry.blade_tips(self.planform, self.handedness)
         cg = self.mass_properties().cg
         radius = jnp.mean(jnp.linalg.norm(tips - cg[:2], axis=-1))
         area = self.planform_area()

@@ -33,6 +33,7 @@ BLADE_FIELDS = {
     "offset": ("length", 0.0),
     "root_radius": ("length", 0.0),
     "twist": ("angle", 0.0),
+    "dihedral": ("angle", 0.0),
 }
 AIRFOIL_FIELDS = {
     "cl0": ("dimensionless", None),
@@ -41,6 +42,10 @@ AIRFOIL_FIELDS = {
     "cd_alpha2": ("per_radian_squared", 0.0),
     "thickness_ratio": ("dimensionless", None),
     "max_thickness_x": ("dimensionless", 0.35),
+    "cl_max": ("dimensionless", 0.0),
+    "cd90": ("dimensionless", 1.98),
+    "cm0": ("dimensionless", 0.0),
+    "cm_alpha": ("per_radian", 0.0),
 }
 REFERENCE_FIELDS = {"chord": ("length", None), "radius": ("length", None), "area": ("area", None)}
 # A field is (dimension, default) for a single number, or (dimension, default, shapes)
@@ -429,7 +434,8 @@ def design_to_toml(design: Design, description: str = "", source: str = "") -> s
     p = design.planform
     for i in range(p.n_blades):
         lines += ["", "[[blades]]"]
-        lines += [f"{k} = {_toml_value(getattr(p, k)[i])}" for k in BLADE_FIELDS]
+        values = {k: p.dihedral_angles if k == "dihedral" else getattr(p, k) for k in BLADE_FIELDS}
+        lines += [f"{k} = {_toml_value(v[i])}" for k, v in values.items()]
     if design.reference is not None:
         lines += ["", "[reference]"]
         lines += [f"{k} = {_toml_value(getattr(design.reference, k))}" for k in REFERENCE_FIELDS]

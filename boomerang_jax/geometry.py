@@ -11,7 +11,10 @@ surface) for a right-handed (counter-clockwise, seen from above) boomerang:
   rotation);
 - its root point ``root_radius * e + offset * t`` and tip ``root + span * u``;
 - chord ``root_chord * (1 - (1 - taper) s / span)`` and twist ``twist * s / span`` at
-  distance ``s`` along the mid-chord line (chord measured normal to that line).
+  distance ``s`` along the mid-chord line (chord measured normal to that line);
+- with ``dihedral`` ``Gamma``, the line tilted up out of the plane about ``t``: it runs
+  along ``cos(Gamma) u + sin(Gamma) z`` and the section's normal is
+  ``n = cos(Gamma) z - sin(Gamma) u`` (toward the hub for ``Gamma > 0``).
 
 A left-handed boomerang is the mirror image (y -> -y) of the same numbers.
 
@@ -47,6 +50,13 @@ def blade_lines(planform, handedness: int) -> BladeLines:
     return BladeLines(root=root, direction=direction, chord_dir=chord_dir)
 
 
+def blade_tips(planform, handedness: int):
+    """In-plane tip points of the mid-chord lines, planform frame (m), ``(blades, 2)``."""
+    lines = blade_lines(planform, handedness)
+    reach = planform.span * jnp.cos(planform.dihedral_angles)
+    return lines.root + reach[:, None] * lines.direction
+
+
 def span_stations(planform, n: int):
     """Gauss-Legendre stations along every blade.
 
@@ -74,6 +84,7 @@ class BladeElements(eqx.Module):
 
     position: Float[Array, "blades n 3"]  # from the CG, m
     chord_dir: Float[Array, "blades n 3"]  # unit, leading edge first (direction of rotation)
+    normal: Float[Array, "blades n 3"]  # unit section normal, b3 without dihedral
     chord: Float[Array, "blades n"]  # m
     width: Float[Array, "blades n"]  # spanwise extent along the mid-chord line, m
     twist: Float[Array, "blades n"]  # section nose-up incidence, rad
@@ -87,18 +98,22 @@ def blade_elements(planform, handedness: int, cg, n_per_blade: int) -> BladeElem
     """
     lines = blade_lines(planform, handedness)
     s, ds = span_stations(planform, n_per_blade)
-    points = lines.root[:, None, :] + s[..., None] * lines.direction[:, None, :]
-    position = jnp.concatenate(
-        [points - cg[:2], jnp.broadcast_to(-cg[2], s.shape)[..., None]], axis=-1
-    )
+    cos_g = jnp.cos(planform.dihedral_angles)[:, None, None]
+    sin_g = jnp.sin(planform.dihedral_angles)[:, None, None]
+    u = jnp.concatenate([lines.direction, jnp.zeros_like(lines.direction[:, :1])], -1)[:, None]
+    z = jnp.array([0.0, 0.0, 1.0])
+    root = jnp.concatenate([lines.root, jnp.zeros_like(lines.root[:, :1])], -1)[:, None, :]
+    position = root + s[..., None] * (cos_g * u + sin_g * z) - cg
     chord_dir = jnp.concatenate(
         [jnp.broadcast_to(lines.chord_dir[:, None, :], s.shape + (2,)), jnp.zeros(s.shape + (1,))],
         axis=-1,
     )
+    normal = jnp.broadcast_to(cos_g * z - sin_g * u, s.shape + (3,))
     twist = planform.twist[:, None] * s / planform.span[:, None]
     return BladeElements(
         position=position,
         chord_dir=chord_dir,
+        normal=normal,
         chord=local_chord(planform, s),
         width=ds,
         twist=twist,

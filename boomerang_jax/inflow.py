@@ -67,7 +67,7 @@ affine in it, ``Q(v) = Q0 - B v``, and the caller supplies ``Q0`` and ``B``. Wit
 frozen the system is linear (the closed form); ``L`` depends on ``v0`` through ``V_T``,
 ``V_m`` and ``chi``, which a few Newton steps polish. The gradient is the implicit one:
 a last Newton step from the converged, gradient-stopped point carries the derivative
-``dv/dtheta = -J^-1 dR/dtheta`` exactly.
+``dv/dtheta = -J^-1 dR/dtheta`` exactly (at convergence).
 """
 
 import math
@@ -80,8 +80,8 @@ from jaxtyping import Array, Float
 from .validation import DesignError
 
 INFLOW_KINDS = ("none", "uniform", "linear", "pitt-peters", "dynamic-pitt-peters")
+NEWTON_STEPS = 3  # after the closed form: hover and climb converge to rounding
 APPARENT_MASS = (128.0 / (75.0 * math.pi), 16.0 / (45.0 * math.pi), 16.0 / (45.0 * math.pi))
-NEWTON_STEPS = 3  # after the closed form; quadratic convergence leaves rounding error
 
 
 class ActuatorDisk(eqx.Module):
@@ -94,10 +94,9 @@ class ActuatorDisk(eqx.Module):
 def actuator_disk(design) -> ActuatorDisk:
     """The disk of ``design``: radius the largest in-plane distance of a blade tip's
     mid-chord point from the CG."""
-    from .geometry import blade_lines
+    from .geometry import blade_tips
 
-    lines = blade_lines(design.planform, design.handedness)
-    tips = lines.root + design.planform.span[:, None] * lines.direction
+    tips = blade_tips(design.planform, design.handedness)
     cg = design.mass_properties().cg
     radius = jnp.max(jnp.linalg.norm(tips - cg[:2], axis=-1))
     return ActuatorDisk(radius=radius, area=jnp.pi * radius**2)
@@ -176,6 +175,11 @@ def _solve3(a, b):
 def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, disk):
     """The inflow ``[v0, vc, vs]`` (m/s) solving ``rho A v = L V^-1 (Q0 - B v)``.
 
+    The closed form with ``L V^-1`` frozen at a first estimate of ``v0``, then
+    `NEWTON_STEPS` Newton steps with the Jacobian in closed form (``L V^-1`` moves with
+    ``v0`` alone, so it takes one scalar derivative), the last carrying the gradient
+    (module docstring).
+
     Args:
         kind: one of `INFLOW_KINDS` except "none".
         loads_0: ``Q0 = [T, M_c / R, M_s / R]`` at zero inflow (N).
@@ -184,23 +188,32 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
         density: air density (kg/m^3).
         disk: `ActuatorDisk`.
     """
+    kind = Inflow(kind).quasi_steady.kind
     rho_a = density * disk.area
-
-    def residual(v, q0, b, speed, up, rho_a):
-        return rho_a * v - gain_matrix(kind, v[0], speed, up) @ (q0 - b @ v)
-
     args = (loads_0, stiffness, speed_inplane, upflow, rho_a)
-    fixed = jax.lax.stop_gradient(args)
-    q0, b, speed, up, ra = fixed
+    q0, b, speed, up, ra = jax.lax.stop_gradient(args)
+    eye = jnp.eye(3)
+
+    def frozen(v0):
+        gain = gain_matrix(kind, v0, speed, up)
+        return _solve3(ra * eye + gain @ b, gain @ q0)
+
+    def newton(v):
+        """R(v) = rho A v - G(v0) (Q0 - B v) and dR/dv = rho A 1 + G B - (dG/dv0 (Q0 -
+        B v)) e0, at fixed inputs."""
+        gain, slope = jax.jvp(lambda v0: gain_matrix(kind, v0, speed, up), (v[0],), (1.0,))
+        jacobian = ra * eye + gain @ b - jnp.outer(slope @ (q0 - b @ v), eye[0])
+        return ra * v - gain @ (q0 - b @ v), jacobian
+
     hover = jnp.sqrt(jnp.abs(q0[0]) / (2.0 * ra))
-    start = q0[0] / (2.0 * ra * jnp.sqrt(speed**2 + up**2 + hover**2 + 1e-24) + b[0, 0])
-    gain = gain_matrix(kind, start, speed, up)
-    v = _solve3(ra * jnp.eye(3) + gain @ b, gain @ q0)  # the closed form, L frozen
-    jacobian = jax.jacfwd(residual)
-    for _ in range(NEWTON_STEPS):
-        v = v - _solve3(jacobian(v, *fixed), residual(v, *fixed))
-    v = jax.lax.stop_gradient(v)
-    return v - _solve3(jax.lax.stop_gradient(jacobian(v, *fixed)), residual(v, *args))
+    v = frozen(q0[0] / (2.0 * ra * jnp.sqrt(speed**2 + up**2 + hover**2 + 1e-24) + b[0, 0]))
+    for _ in range(NEWTON_STEPS - 1):
+        residual, jacobian = newton(v)
+        v = v - _solve3(jacobian, residual)
+    _, jacobian = newton(v)
+    q0, b, speed, up, ra = args  # the last step's residual carries the gradient
+    residual = ra * v - gain_matrix(kind, v[0], speed, up) @ (q0 - b @ v)
+    return v - _solve3(jax.lax.stop_gradient(jacobian), residual)
 
 
 def wake_coordinates(positions_xy, d1_xy, radius):

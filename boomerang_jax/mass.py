@@ -133,24 +133,31 @@ def blade_mass_properties(planform, airfoil, density, handedness: int) -> MassPr
     s, ds = span_stations(planform, 3)  # degree-4 integrands: 3 nodes are exact
     chord = local_chord(planform, s)
     dm = density * section.area_ratio * thick * chord**2 * ds  # (blades, n)
-    t2 = lines.chord_dir[:, None, :]
-    xy = (
-        lines.root[:, None, :]
-        + s[..., None] * lines.direction[:, None, :]
-        + ((0.5 - section.x_centroid) * chord)[..., None] * t2
+    flat = lambda v: jnp.concatenate([v, jnp.zeros_like(v[..., :1])], -1)  # noqa: E731
+    t3 = flat(lines.chord_dir)[:, None, :]
+    u3 = flat(lines.direction)[:, None, :]
+    cos_g = jnp.cos(planform.dihedral_angles)[:, None, None]
+    sin_g = jnp.sin(planform.dihedral_angles)[:, None, None]
+    z3 = cos_g * jnp.array([0.0, 0.0, 1.0]) - sin_g * u3  # the section normal (dihedral)
+    centroid = (
+        flat(lines.root)[:, None, :]
+        + s[..., None] * (cos_g * u3 + sin_g * jnp.array([0.0, 0.0, 1.0]))
+        + ((0.5 - section.x_centroid) * chord)[..., None] * t3
+        + (section.z_centroid * thick * chord)[..., None] * z3
     )
-    centroid = jnp.concatenate([xy, (section.z_centroid * thick * chord)[..., None]], -1)
     mass = jnp.sum(dm)
     cg = jnp.einsum("bn,bni->i", dm, centroid) / mass
     # Second moments about the CG: slice centroids plus each slice's own spread.
-    t3 = jnp.concatenate([t2, jnp.zeros(t2.shape[:-1] + (1,))], -1)
-    z3 = jnp.array([0.0, 0.0, 1.0])
+    t3 = jnp.broadcast_to(t3, centroid.shape)
+    z3 = jnp.broadcast_to(z3, centroid.shape)
     spread = (
         (section.var_x * chord**2)[..., None, None] * t3[..., :, None] * t3[..., None, :]
-        + (section.var_z * (thick * chord) ** 2)[..., None, None] * jnp.outer(z3, z3)
+        + (section.var_z * (thick * chord) ** 2)[..., None, None]
+        * z3[..., :, None]
+        * z3[..., None, :]
         # x runs from the leading edge aft, i.e. along -t: the covariance with z flips sign.
         - (section.cov_xz * thick * chord**2)[..., None, None]
-        * (t3[..., :, None] * z3 + z3[:, None] * t3[..., None, :])
+        * (t3[..., :, None] * z3[..., None, :] + z3[..., :, None] * t3[..., None, :])
     )
     d = centroid - cg
     covariance = jnp.einsum("bn,bnij->ij", dm, d[..., :, None] * d[..., None, :] + spread)

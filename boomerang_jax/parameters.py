@@ -12,7 +12,7 @@ chord or a taper above 1. Everything not named stays exactly as in the base desi
 and throw (the variables are written into copies with ``eqx.tree_at``).
 
 Per-blade numbers (``span``, ``root_chord``, ``taper``, ``sweep``, ``arm_angle``,
-``offset``, ``twist``) name all blades at once, keeping each blade's sign (the V's
+``offset``, ``twist``, ``dihedral``) name all blades at once, keeping each blade's sign (the V's
 arms sweep +40 and -40 deg: ``sweep = 35 deg`` makes them +35 and -35), or one blade
 with an index (``"sweep[1]"``). Mass properties follow geometry when the design derives
 them (density times volume, plus ballast); with a ``mass_override`` (e.g. Table II),
@@ -41,7 +41,10 @@ from .throw import Throw, spin_from_tip_speed_ratio, tip_speed_ratio
 from .units import RATE_UNITS, SPEED_UNITS, UNITS_BY_DIMENSION
 from .validation import DesignError
 
-BLADE_NUMBERS = ("span", "root_chord", "taper", "sweep", "arm_angle", "offset", "twist")
+BLADE_NUMBERS = (
+    "span", "root_chord", "taper", "sweep", "arm_angle", "offset", "twist", "dihedral",
+)  # fmt: skip
+_BLADE_ANGLES = ("sweep", "arm_angle", "twist", "dihedral")
 AIRFOIL_NUMBERS = ("cl0", "cl_alpha", "cd0", "cd_alpha2", "thickness_ratio")
 THROW_NUMBERS = (
     "speed", "spin", "inclination", "elevation", "aim", "angle_of_attack", "release_height",
@@ -49,7 +52,7 @@ THROW_NUMBERS = (
 
 #: Every variable name and its dimension (which sets the units its bounds may use).
 VARIABLES = {
-    **{name: "angle" if name in ("sweep", "arm_angle", "twist") else "length"
+    **{name: "angle" if name in _BLADE_ANGLES else "length"
        for name in BLADE_NUMBERS},
     "taper": "dimensionless",
     "cl0": "dimensionless",
@@ -133,11 +136,16 @@ def _signs(values):
     return jnp.where(values < 0, -1.0, 1.0)
 
 
+def _blade_values(planform, name: str):
+    """A per-blade number of ``planform`` (a dihedral not given is zero)."""
+    return planform.dihedral_angles if name == "dihedral" else getattr(planform, name)
+
+
 def _get(design: Design, throw: Throw, section: SectionModel | None, v: Variable):
     """The variable's value in the base design and throw (SI)."""
     name, blade = v.base_name, v.blade
     if name in BLADE_NUMBERS:
-        values = np.abs(np.asarray(getattr(design.planform, name)))
+        values = np.abs(np.asarray(_blade_values(design.planform, name)))
         if blade is not None:
             if blade >= values.shape[0]:
                 raise DesignError(
@@ -191,13 +199,15 @@ def _get(design: Design, throw: Throw, section: SectionModel | None, v: Variable
 def _set_design(design: Design, v: Variable, value) -> Design:
     name, blade = v.base_name, v.blade
     if name in BLADE_NUMBERS:
-        current = getattr(design.planform, name)
+        current = _blade_values(design.planform, name)
         signs = _signs(current)
         if blade is None:
             new = signs * value
         else:
             new = current.at[blade].set(signs[blade] * value)
-        return eqx.tree_at(lambda d: getattr(d.planform, name), design, new)
+        return eqx.tree_at(
+            lambda d: getattr(d.planform, name), design, new, is_leaf=lambda x: x is None
+        )
     if name in AIRFOIL_NUMBERS:
         return eqx.tree_at(lambda d: getattr(d.airfoil, name), design, value)
     if name == "density":

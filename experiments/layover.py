@@ -14,8 +14,13 @@ inflow on mechanism by mechanism, in both flight models, for two throws:
   1.5 m: the throw a person makes.
 
 Rows: none, uniform (momentum theory), linear (+ the skewed-wake gradient), Pitt-Peters
-(+ the moments' feedback), quasi-steady throughout. Not in the table yet: stall,
-section pitching moment, dihedral (issue 14's remaining mechanisms).
+(+ the moments' feedback), quasi-steady throughout, and Pitt-Peters' dynamic form
+(time-accurate only); then, on top of Pitt-Peters and on
+top of none, the section pitching moment about the mid-chord (``+ C_m``: the lift's
+quarter-chord arm and C_m0 + C_ma alpha), and the section beyond linear (``+ stall``:
+stall, drag to 90 deg, reversed flow; time-accurate only, the averaged model's averages
+are exact for the linear section alone), and 5 deg of dihedral on every blade on top
+of Pitt-Peters + C_m (an illustration of the geometry variable, not a design's value).
 
 For each: out distance, apex, flight time, landing distance from the thrower, whether
 a return leg exists, closest approach on it, final inclination; the figure
@@ -33,6 +38,8 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
+import equinox as eqx  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
@@ -46,8 +53,21 @@ from boomerang_jax.plotting import (  # noqa: E402
 from boomerang_jax.units import DEGREE  # noqa: E402
 
 KINDS = ("none", "uniform", "linear", "pitt-peters")
+# Row label -> model keywords (beyond the inflow kind); None: not for the averaged model.
+SECTION_ROWS = {
+    "dynamic-pitt-peters": dict(inflow="dynamic-pitt-peters"),
+    "none + C_m": dict(inflow="none", pitching_moment=True),
+    "pitt-peters + C_m": dict(inflow="pitt-peters", pitching_moment=True),
+    "pitt-peters + C_m + stall": dict(inflow="pitt-peters", pitching_moment=True, stall=True),
+    "pitt-peters + C_m + dihedral": dict(inflow="pitt-peters", pitching_moment=True),
+}
+DIHEDRAL = 5.0 * DEGREE  # the dihedral row's coning of every blade (an illustration)
 STYLES = {"time-accurate": "-", "averaged": "--"}
-COLOURS = {"none (3d)": "0.5", "none": "k", "uniform": "C0", "linear": "C1", "pitt-peters": "C3"}
+COLOURS = {
+    "none (3d)": "0.5", "none": "k", "uniform": "C0", "linear": "C1", "pitt-peters": "C3",
+    "none + C_m": "C2", "pitt-peters + C_m": "C4", "pitt-peters + C_m + stall": "C5",
+    "pitt-peters + C_m + dihedral": "C6", "dynamic-pitt-peters": "C8",
+}  # fmt: skip
 
 
 def cases():
@@ -58,19 +78,36 @@ def cases():
     fig42 = bj.paper_throw(v3)
     sport_throw = bj.Throw(speed=25.0, spin=2 * np.pi * 10.0, inclination=73 * DEGREE,
                            release_height=1.5)  # fmt: skip
+    rows = list(KINDS) + list(SECTION_ROWS)
     return {
-        "V, Fig. 42": [("none (3d)", v3, fig42)] + [(k, v2, fig42) for k in KINDS],
-        "sport, 73 deg": [(k, sport, sport_throw) for k in KINDS],
+        "V, Fig. 42": [("none (3d)", v3, fig42)] + [(k, v2, fig42) for k in rows],
+        "sport, 73 deg": [(k, sport, sport_throw) for k in rows],
     }
 
 
-def fly(design, throw, model_name, kind):
-    options = bj.SimulationOptions(model=MODELS[model_name](inflow=kind.split(" ")[0]))
+def model_keywords(label):
+    """The model's keywords for a row label."""
+    return SECTION_ROWS.get(label, dict(inflow=label.split(" ")[0]))
+
+
+def coned(design):
+    angles = jnp.full(design.planform.n_blades, DIHEDRAL)
+    return eqx.tree_at(lambda d: d.planform.dihedral, design, angles, is_leaf=lambda x: x is None)
+
+
+def fly(design, throw, model_name, label):
+    if label.endswith("dihedral"):
+        design = coned(design)
+    options = bj.SimulationOptions(model=MODELS[model_name](**model_keywords(label)))
     start = time.perf_counter()
     flight = bj.simulate(design, throw, options)
     jax.block_until_ready(flight.position)
     valid = np.asarray(flight.valid)
     theta = np.asarray(flight.euler)[valid, 1] / DEGREE
+    times, position = np.asarray(flight.times)[valid], np.asarray(flight.position)[valid]
+    reach = np.linalg.norm(position[:, :2], axis=-1)
+    after = np.arange(len(times)) >= np.argmax(reach)  # the return leg, on the save grid
+    gap = np.linalg.norm(position - np.asarray(bj.SimulationOptions().catch_point), axis=-1)
     row = {
         "out_m": float(flight.max_distance),
         "apex_m": float(flight.max_height),
@@ -78,9 +115,13 @@ def fly(design, throw, model_name, kind):
         "landing_distance_m": float(np.linalg.norm(np.asarray(flight.landing_point)[:2])),
         "returned": bool(flight.returned),
         "closest_approach_m": float(flight.closest_approach) if flight.returned else None,
+        "closest_approach_time_s": float(times[np.argmin(np.where(after, gap, np.inf))])
+        if flight.returned
+        else None,
         "final_inclination_deg": float(theta[-1]),
         "launch_curvature_radius_m": float(flight.launch_curvature_radius),
         "status": flight.status_name(),
+        "steps": int(flight.steps),
         "wall_s_with_compile": time.perf_counter() - start,
     }
     series = {
@@ -94,20 +135,22 @@ def fly(design, throw, model_name, kind):
 def markdown(table) -> list[str]:
     lines = [
         "| throw | inflow | model | out (m) | apex (m) | time (s) | lands from thrower (m) "
-        "| return leg | closest (m) | final inclination (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| return leg | closest (m) at (s) | final inclination (deg) | ends |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, rows in table.items():
         for label, by_model in rows.items():
             for model, r in by_model.items():
                 closest = (
-                    "-" if r["closest_approach_m"] is None else f"{r['closest_approach_m']:.1f}"
+                    "-"
+                    if r["closest_approach_m"] is None
+                    else f"{r['closest_approach_m']:.1f} at {r['closest_approach_time_s']:.1f}"
                 )
                 lines.append(
                     f"| {case} | {label} | {model} | {r['out_m']:.1f} | {r['apex_m']:.1f} | "
                     f"{r['flight_time_s']:.2f} | {r['landing_distance_m']:.1f} | "
                     f"{'yes' if r['returned'] else 'no'} | {closest} | "
-                    f"{r['final_inclination_deg']:.1f} |"
+                    f"{r['final_inclination_deg']:.1f} | {r['status']} |"
                 )
     return lines
 
@@ -120,6 +163,11 @@ def main():
         for label, design, throw in rows:
             table[case][label], series[case][label] = {}, {}
             for model in MODELS:
+                keywords = model_keywords(label)
+                if model == "averaged" and (keywords.get("stall") or "dynamic" in label):
+                    continue  # the averaged model has no stall and no inflow states
+                if keywords.get("stall") and not float(design.airfoil.cl_max) > 0:
+                    continue  # the V's design file gives no C_l,max
                 r, s = fly(design, throw, model, label)
                 table[case][label][model], series[case][label][model] = r, s
                 print(f"{case:14s} {label:11s} {model:13s} out {r['out_m']:6.1f} m  apex "

@@ -38,3 +38,20 @@ def central_difference(f, design, where, h):
         down = eqx.tree_at(where, design, leaf - step)
         out[index] = (float(f(up)) - float(f(down))) / (2 * h)
     return out
+
+
+def time_accurate_and_element_loads(design, model, spin):
+    """The time-accurate model's body loads at one state, and the same loads summed
+    element by element by `boomerang_jax.aero.element_loads` (an independent path)."""
+    import jax.numpy as jnp
+
+    throw = bj.Throw(speed=25.0, spin=spin, release_height=1.5)
+    params = bj.integrate.flight_parameters(design, throw, bj.SimulationOptions(model=model))
+    vel_b, omega_b = jnp.array([20.0, 15.0, -1.0]), jnp.array([0.5, -0.3, spin])
+    (force, moment), _ = model.body_loads(params, vel_b, omega_b)
+    elements = design.elements(bj.SimulationOptions().n_per_blade)
+    pitching = model.pitching_moment
+    direct = bj.aero.element_loads(
+        elements, design.airfoil, vel_b, omega_b, 1.225, params.abs_eps, pitching=pitching
+    ).total()
+    return (force, moment), direct

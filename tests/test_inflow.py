@@ -112,6 +112,7 @@ def test_an_unknown_inflow_kind_is_a_one_line_error():
 
 
 # -- the averaged loads in a frozen inflow --------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["vassberg_v", "tri_blade"])
 def test_frozen_inflow_average_equals_azimuth_quadrature(name):
     design = bj.load_design(name)
@@ -138,6 +139,7 @@ def _averaged_state(model, design, speed=25.0, alpha=3 * DEGREE, spin=62.8):
     return data, (speed * math.cos(alpha), speed * math.sin(alpha), spin, h, RHO)
 
 
+@pytest.mark.slow
 def test_induced_flow_reduces_the_lift_that_causes_it(sport):
     model = bj.SpinAveraged()
     data, (speed, upflow, spin, h, rho) = _averaged_state(model, sport)
@@ -195,6 +197,7 @@ def test_the_time_accurate_inflow_balances_the_instantaneous_lift(sport):
     assert float(v[0]) > 0.0
 
 
+@pytest.mark.slow
 def test_dynamic_inflow_rests_at_the_quasi_steady_inflow(sport):
     """The dynamic Pitt-Peters states' rate vanishes at the quasi-steady solution, and
     a disturbance decays (within a few milliseconds)."""
@@ -252,8 +255,9 @@ def test_skewed_inflow_lifts_the_front_and_lays_the_disk_over(sport):
     for kind in ("none", "linear"):
         if kind == "none":
             loads = av.loads_from_moments(
-                data.geometry, av.element_moments(data.geometry, speed, spin), upflow, rho
-            )
+                data.geometry, av.element_moments(data.geometry, speed, spin), upflow, rho,
+                speed_inplane=speed, omega=spin,
+            )  # fmt: skip
         else:
             loads = inflow_coupled_loads(data, kind, speed, upflow, spin, h, rho)
         pitching = -sport.handedness * float(loads.moment[1])

@@ -66,7 +66,8 @@ def _precession_rate(d3, d3_dot):
     )
 
 
-def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_momentum, density):
+def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_momentum, density,
+                             pitching: bool = False):  # fmt: skip
     """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
     moment drives.
 
@@ -74,12 +75,15 @@ def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_m
     rate changes the loads (aerodynamic damping of the precession). ``w`` and the
     precession are found together: with ``M_perp(w) ~ M_perp(0) + J w`` (J by
     forward-mode autodiff), ``w = S M_perp(w) / (I33 omega)`` (``S`` turns d1 into d2)
-    is a 2x2 linear solve. ``spin_momentum``: ``I33 omega`` (kg m^2/s).
+    is a 2x2 linear solve. ``spin_momentum``: ``I33 omega`` (kg m^2/s); ``pitching``:
+    with the section pitching moment.
     """
-    moments = element_moments(geometry, speed, spin)  # the costly, rate-free part
+    moments = element_moments(geometry, speed, spin, pitching)  # the costly, rate-free part
 
     def loads(rate):
-        return loads_from_moments(geometry, moments, upflow, density, rate)
+        return loads_from_moments(
+            geometry, moments, upflow, density, rate, speed_inplane=speed, omega=spin
+        )
 
     moment_0, linear = jax.linearize(lambda rate: loads(rate).moment[:2], jnp.zeros(2))
     jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(2))
@@ -109,7 +113,7 @@ class AveragedLoadData(eqx.Module):
 
 
 def inflow_coupled_loads(data: AveragedLoadData, kind, speed, upflow, spin, spin_momentum,
-                         density):  # fmt: skip
+                         density, pitching: bool = False):  # fmt: skip
     """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
     moment drives, in the quasi-steady inflow ``kind`` (`boomerang_jax.inflow`) its own
     lift drives, the inflow frozen over the revolution.
@@ -123,10 +127,12 @@ def inflow_coupled_loads(data: AveragedLoadData, kind, speed, upflow, spin, spin
     ``v``.
     """
     g, radius = data.geometry, data.disk.radius
-    moments = element_moments(g, speed, spin)
+    moments = element_moments(g, speed, spin, pitching)
 
     def loads(rate, inflow):
-        return loads_from_moments(g, moments, upflow, density, rate, inflow, radius)
+        return loads_from_moments(
+            g, moments, upflow, density, rate, inflow, radius, speed_inplane=speed, omega=spin
+        )
 
     def driven(u):
         out = loads(u[:2], u[2:])
@@ -186,10 +192,17 @@ def averaging_indicators(solution, throw, radius):
 class SpinAveraged(AbstractFlightModel):
     """The spin-averaged model (module docstring); ``min_spin`` (rad/s) ends the flight.
     Its defaults: diffrax's stage loop and checkpointed adjoint, chosen for its few
-    steps and large vector field (README, Speed)."""
+    steps and large vector field (README, Speed).
+
+    Physics switches, off by default: ``inflow`` (quasi-steady kinds only, frozen over
+    the revolution: `inflow_coupled_loads`) and ``pitching_moment``, both with exact
+    revolution averages; ``stall`` is refused (the averages are exact for the linear
+    section only: fly it with the time-accurate model)."""
 
     min_spin: float = eqx.field(static=True, default=5.0)
     inflow: Inflow = eqx.field(static=True, converter=as_inflow, default=Inflow())
+    pitching_moment: bool = eqx.field(static=True, default=False)
+    stall: bool = eqx.field(static=True, default=False)
 
     name = "averaged"
     resolves_spin = False
@@ -199,6 +212,11 @@ class SpinAveraged(AbstractFlightModel):
             raise DesignError(
                 f"inflow = {self.inflow.kind!r} needs the time-accurate model; the averaged "
                 "model freezes the inflow over a revolution (use pitt-peters)"
+            )
+        if self.stall:
+            raise DesignError(
+                "stall needs the time-accurate model: the averaged model's revolution "
+                "averages are exact for the linear section only"
             )
 
     whole_state_at_nodes = True
@@ -228,11 +246,12 @@ class SpinAveraged(AbstractFlightModel):
         h = spin_inertia * y.spin
         if self.inflow.active:
             averaged = inflow_coupled_loads(
-                p.loads, self.inflow.kind, speed, upflow, y.spin, h, p.air_density
-            )
+                p.loads, self.inflow.kind, speed, upflow, y.spin, h, p.air_density,
+                self.pitching_moment,
+            )  # fmt: skip
         else:
             averaged = precession_coupled_loads(
-                p.loads.geometry, speed, upflow, y.spin, h, p.air_density
+                p.loads.geometry, speed, upflow, y.spin, h, p.air_density, self.pitching_moment
             )
         f, m = averaged.force, averaged.moment
         force = f[0] * d1 + f[1] * d2 + f[2] * d3

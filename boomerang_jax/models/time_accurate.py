@@ -19,7 +19,16 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .. import rotations
-from ..aero import LoadMatrices, assemble, load_matrices, onset, sectional_loads, total_loads
+from ..aero import (
+    LoadMatrices,
+    assemble,
+    linear_pitching_moment,
+    load_matrices,
+    onset,
+    sectional_loads,
+    stall_sectional_loads,
+    total_loads,
+)
 from ..design import Airfoil
 from ..inflow import (
     ActuatorDisk,
@@ -30,6 +39,7 @@ from ..inflow import (
     quasi_steady,
     wake_coordinates,
 )
+from ..validation import DesignError, concrete
 from .base import AbstractFlightModel, Attitude, FlightParameters, SolverDefaults
 from .spin_averaged import SpinAveraged
 
@@ -55,15 +65,27 @@ class BladeLoadData(eqx.Module):
     airfoil: Airfoil
     positions: Float[Array, "n 2"]
     disk: ActuatorDisk
+    span_dir: Float[Array, "n 3"]  # the mid-chord lines' direction, t x n (pitching axis)
+    pitch_scale: Float[Array, " n"]  # c^2 width / 2 (times air density at use)
+    normal_z: Float[Array, " n"]  # n . b3 = cos(dihedral): how much of the inflow it sees
 
 
 class TimeAccurate(AbstractFlightModel):
     """The time-accurate BET-6DOF model (module docstring). Its defaults: written-out
     Runge-Kutta stages and the replay adjoint (`boomerang_jax.adjoint`), both chosen for
     its small vector field and thousands of steps (README, Speed); a save grid that
-    resolves the spin's wobble."""
+    resolves the spin's wobble.
+
+    Physics switches, all off by default (the paper's linear BET): ``inflow``, the
+    induced inflow (`boomerang_jax.inflow`: a kind or an `Inflow`), solved from the
+    instantaneous loads or, ``"dynamic-pitt-peters"``, carried as three states;
+    ``stall``, the section beyond linear (`boomerang_jax.aero.stall_sectional_loads`;
+    needs ``airfoil.cl_max``); ``pitching_moment``, the section pitching moment about the
+    mid-chord line."""
 
     inflow: Inflow = eqx.field(static=True, converter=as_inflow, default=Inflow())
+    stall: bool = eqx.field(static=True, default=False)
+    pitching_moment: bool = eqx.field(static=True, default=False)
 
     name = "time-accurate"
     resolves_spin = True
@@ -71,58 +93,91 @@ class TimeAccurate(AbstractFlightModel):
     defaults = SolverDefaults(16384, 4001, 1e-4, 48, unrolled=True, adjoint="replay")
 
     def load_data(self, design, n_per_blade: int) -> BladeLoadData:
+        cl_max = concrete(design.airfoil.cl_max)
+        if self.stall and cl_max is not None and not cl_max > 0:
+            raise DesignError(
+                "airfoil.cl_max = 0 (not given); the stall section needs it: add cl_max to "
+                "the design's [airfoil]"
+            )
         elements = design.elements(n_per_blade)
+        t, n = elements.chord_dir.reshape(-1, 3), elements.normal.reshape(-1, 3)
         return BladeLoadData(
             matrices=load_matrices(elements),
             airfoil=design.airfoil,
             positions=elements.position[..., :2].reshape(-1, 2),
             disk=actuator_disk(design),
+            span_dir=jnp.cross(t, n),
+            pitch_scale=0.5 * (elements.chord**2 * elements.width).reshape(-1),
+            normal_z=n[:, 2],
         )
+
+    def section(self, params: FlightParameters, v_n, upflow):
+        """Every element's normal and in-plane load per span over ``rho c / 2`` and, with
+        ``pitching_moment``, its pitching moment per span over ``rho c^2 / 2`` (else
+        None): the linear BET (`boomerang_jax.aero.sectional_loads`) or, with ``stall``,
+        the section beyond linear (`boomerang_jax.aero.stall_sectional_loads`)."""
+        foil, twist, eps = params.loads.airfoil, params.loads.matrices.twist, params.abs_eps
+        if self.stall:
+            normal, inplane, pitching = stall_sectional_loads(foil, v_n, upflow, twist, eps)
+        else:
+            normal, inplane = sectional_loads(foil, v_n, upflow, twist, eps)
+            pitching = linear_pitching_moment(foil, v_n, upflow, twist, eps)
+        return normal, inplane, pitching if self.pitching_moment else None
 
     def _wake(self, data: BladeLoadData, air_velocity_b):
         """In-plane air speed of the CG (m/s) and the inflow modes ``[1, x, y]`` at every
-        element, ``(3, n)`` (`boomerang_jax.inflow.wake_coordinates`)."""
+        element, ``(3, n)`` (`boomerang_jax.inflow.wake_coordinates`), times the share
+        ``n . b3`` of the inflow along each section's normal: the loads' weights and the
+        inflow's effect on each upflow at once."""
         speed = jnp.sqrt(air_velocity_b[0] ** 2 + air_velocity_b[1] ** 2 + 1e-24)
         x, y = wake_coordinates(data.positions, air_velocity_b[:2] / speed, data.disk.radius)
-        return speed, jnp.stack([jnp.ones_like(x), x, y])
+        return speed, jnp.stack([jnp.ones_like(x), x, y]) * data.normal_z
 
     def induced_velocity(self, params: FlightParameters, air_velocity_b, v_n, v_z):
         """The quasi-steady induced velocity at every element (m/s, down through the
         rotation plane; `boomerang_jax.inflow`), from the instantaneous loads: the
-        normal loads are ``N0 - (dN/dV_z) v`` in the inflow ``v``."""
+        normal loads are ``N0 - (dN/dV_z) v`` in the inflow ``v``, exactly for the
+        linear section; with ``stall`` they are linearised again at the first solution
+        and solved once more (a Newton step on the whole system)."""
         p, data = params, params.loads
-        m, foil = data.matrices, data.airfoil
         speed, modes = self._wake(data, air_velocity_b)
-
-        def normal_at(upflow):
-            return sectional_loads(foil, v_n, upflow, m.twist, p.abs_eps)[0]
-
-        normal, slope = jax.jvp(normal_at, (v_z,), (jnp.ones_like(v_z),))
-        weight = p.air_density * m.scale
-        loads_0 = modes @ (weight * normal)
-        stiffness = (modes * (weight * slope)) @ modes.T
-        v = quasi_steady(
-            self.inflow.kind, loads_0, stiffness, speed, -air_velocity_b[2], p.air_density,
-            data.disk,
-        )  # fmt: skip
-        return v @ modes
+        weight = p.air_density * data.matrices.scale
+        induced = jnp.zeros_like(v_z)
+        for _ in range(2 if self.stall else 1):
+            normal, slope = jax.jvp(
+                lambda upflow: self.section(p, v_n, upflow)[0], (v_z - induced,),
+                (jnp.ones_like(v_z),),
+            )  # fmt: skip
+            loads_0 = modes @ (weight * (normal + slope * induced))
+            stiffness = (modes * (weight * slope)) @ modes.T
+            v = quasi_steady(
+                self.inflow.kind, loads_0, stiffness, speed, -air_velocity_b[2], p.air_density,
+                data.disk,
+            )  # fmt: skip
+            induced = v @ modes
+        return induced
 
     def body_loads(self, params: FlightParameters, air_velocity_b, omega_b, inflow=None):
         """Aerodynamic force and moment about the CG, body frame (N, N m), and the rate
         of the dynamic inflow state ``inflow`` (None unless the inflow is dynamic)."""
         p, data = params, params.loads
         m = data.matrices
-        if not self.inflow.active:
+        if not (self.inflow.active or self.stall or self.pitching_moment):
             loads = total_loads(m, data.airfoil, air_velocity_b, omega_b, p.air_density, p.abs_eps)
             return loads, None
         v_n, v_z = onset(m, air_velocity_b, omega_b)
         if self.inflow.dynamic:
             speed, modes = self._wake(data, air_velocity_b)
             induced = inflow @ modes
-        else:
+        elif self.inflow.active:
             induced = self.induced_velocity(p, air_velocity_b, v_n, v_z)
-        normal, inplane = sectional_loads(data.airfoil, v_n, v_z - induced, m.twist, p.abs_eps)
-        loads = assemble(m, normal, inplane, p.air_density)
+        else:
+            induced = 0.0
+        normal, inplane, pitching = self.section(p, v_n, v_z - induced)
+        force, moment = assemble(m, normal, inplane, p.air_density)
+        if pitching is not None:
+            moment = moment + (p.air_density * data.pitch_scale * pitching) @ data.span_dir
+        loads = (force, moment)
         if not self.inflow.dynamic:
             return loads, None
         driving = modes @ (p.air_density * m.scale * normal)
@@ -175,4 +230,4 @@ class TimeAccurate(AbstractFlightModel):
     @property
     def pilot(self) -> SpinAveraged:
         """The spin-averaged model of the same flight (a fraction of the cost)."""
-        return SpinAveraged(inflow=self.inflow.quasi_steady)
+        return SpinAveraged(inflow=self.inflow.quasi_steady, pitching_moment=self.pitching_moment)
