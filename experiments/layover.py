@@ -107,7 +107,6 @@ def fly(design, throw, model_name, label):
     times, position = np.asarray(flight.times)[valid], np.asarray(flight.position)[valid]
     reach = np.linalg.norm(position[:, :2], axis=-1)
     after = np.arange(len(times)) >= np.argmax(reach)  # the return leg, on the save grid
-    gap = np.linalg.norm(position - np.asarray(bj.SimulationOptions().catch_point), axis=-1)
     row = {
         "out_m": float(flight.max_distance),
         "apex_m": float(flight.max_height),
@@ -115,7 +114,7 @@ def fly(design, throw, model_name, label):
         "landing_distance_m": float(np.linalg.norm(np.asarray(flight.landing_point)[:2])),
         "returned": bool(flight.returned),
         "closest_approach_m": float(flight.closest_approach) if flight.returned else None,
-        "closest_approach_time_s": float(times[np.argmin(np.where(after, gap, np.inf))])
+        "closest_approach_time_s": float(times[np.argmin(np.where(after, reach, np.inf))])
         if flight.returned
         else None,
         "final_inclination_deg": float(theta[-1]),
