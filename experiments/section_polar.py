@@ -27,15 +27,11 @@ edgewise, alpha = 0): for the blade elements ``d.elements(16)`` turned about z t
 (nu = 1.5e-5 m^2/s) and ``Re_lift = sum(w Re) / sum(w)`` with ``w = V_n^2 c width``.
 The recommended set is t = 0.12 at the grid Re nearest to ``Re_lift``.
 
-NeuralFoil's ``analysis_confidence`` at these Reynolds numbers is LOW (NeuralFoil 0.3.3,
-large model): its mean over [-2, 4] deg is 0.12-0.59 over the grid, 0.32-0.47 at
-t = 0.12 and 0.42 at the recommended t = 0.12, Re = 8e4 (single values there 0.15-0.70,
-the lowest at negative alpha); t = 0.15 is lowest (0.12-0.34). The script prints the
-mean and records the range of every fit. Treat the numbers as a model's estimate for a
-laminar-separation-dominated regime, not as measured data: the low-Re polars are
-irregular (at Re = 3e4 and 5e4 CL is not linear over the fit range), and the drag
-bucket is not centred on alpha = 0, so ``cd0 + k alpha^2`` fits it loosely (the JSON
-records each fit's RMS residual).
+NeuralFoil's ``analysis_confidence`` at these Reynolds numbers is low (the values are
+in the README, Induced flow, and in the JSON, with each fit's range and RMS residual).
+Treat the numbers as a model's estimate for a laminar-separation-dominated regime, not
+as measured data: the low-Re polars are irregular, and the drag bucket is not centred
+on alpha = 0, so ``cd0 + k alpha^2`` fits it loosely.
 
 Needs NeuralFoil (MIT; not a dependency of the toolkit)::
 
