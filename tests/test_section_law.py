@@ -108,8 +108,8 @@ def test_the_pitching_moment_lays_the_disk_over(sport):
 
 def _end_point(design, throw, model, t_max=0.4):
     """Tight tolerances: at rtol 1e-8 the step-size choices alone move a finite
-    difference of this flight by 2% (the adjoints agree with each other, and with the
-    finite difference at 1e-10)."""
+    difference of this flight by percents (the adjoints agree with each other, and with
+    the finite difference at 1e-10)."""
     options = bj.SimulationOptions(model=model, t_max=t_max, rtol=1e-10, atol=1e-10, n_per_blade=3)
     return bj.simulate(design, throw, options).end_position
 
