@@ -38,6 +38,7 @@ used (their gradients stay finite: 0 at 0).
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -212,12 +213,11 @@ def total_loads(matrices: LoadMatrices, airfoil, vel_b, omega_b, air_density, ab
 
 
 # -- the section beyond linear: stall, drag to 90 deg, reversed flow, pitching moment ---------
-STALL_BLEND_WIDTH = 3.0 * math.pi / 180.0  # rad; the attached-to-flat-plate blend (a choice)
-SATURATION_POWER = 4.0  # of the smooth saturation of the attached lift at C_l,max
-
-
-def _sigmoid(x):
-    return 0.5 * (1.0 + jnp.tanh(0.5 * x))
+# Modelling choices, not fitted to any flight or polar: the width of the blend from the
+# attached polar to the flat plate, and the sharpness of the lift's saturation (4 keeps
+# the attached lift within 0.7% of linear up to 40% of C_l,max).
+STALL_BLEND_WIDTH = 3.0 * math.pi / 180.0  # rad
+SATURATION_POWER = 4.0
 
 
 def _safe_atan2(y, x):
@@ -234,7 +234,9 @@ def attached_share(airfoil, alpha):
     cl0, cla, cl_max = airfoil.cl0, airfoil.cl_alpha, airfoil.cl_max
     upper, lower = (cl_max - cl0) / cla, (-cl_max - cl0) / cla
     w = STALL_BLEND_WIDTH
-    return _sigmoid(4.0 * (upper + w - alpha) / w) * _sigmoid(4.0 * (alpha - lower + w) / w)
+    return jax.nn.sigmoid(4.0 * (upper + w - alpha) / w) * jax.nn.sigmoid(
+        4.0 * (alpha - lower + w) / w
+    )
 
 
 def stall_coefficients(airfoil, alpha):
@@ -272,7 +274,8 @@ def stall_sectional_loads(airfoil, v_n, v_z, twist, eps: float = 0.0):
     V_n^2 + V_z^2 (+ eps^2)``. For small ``V_z / V_n`` it is `sectional_loads` to first
     order below the stall."""
     speed_sq = v_n * v_n + v_z * v_z + eps * eps
-    speed = jnp.sqrt(speed_sq)
+    moving = speed_sq > 0.0  # double-where: a finite gradient at rest (eps = 0)
+    speed = jnp.where(moving, jnp.sqrt(jnp.where(moving, speed_sq, 1.0)), 0.0)
     cl, cd, cm = stall_coefficients(airfoil, _safe_atan2(v_z, v_n) + twist)
     return speed * (cl * v_n + cd * v_z), speed * (cl * v_z - cd * v_n), speed_sq * cm
 

@@ -31,6 +31,7 @@ from jaxtyping import Array, Float
 
 from .aero import element_loads
 from .design import Airfoil
+from .inflow import wake_coordinates
 
 _TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
 
@@ -358,8 +359,8 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
         body_to_disk = jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         induced = None
         if inflow is not None:
-            p_d = elements.position @ body_to_disk.T
-            x, y = -p_d[..., 0] / disk_radius, p_d[..., 1] / disk_radius
+            p_d = elements.position[..., :2] @ body_to_disk[:2, :2].T  # in-plane, disk frame
+            x, y = wake_coordinates(p_d, jnp.array([1.0, 0.0]), disk_radius)
             induced = inflow[0] + inflow[1] * x + inflow[2] * y
         loads = element_loads(
             elements, airfoil, body_to_disk.T @ vel_d, body_to_disk.T @ omega_d, air_density,

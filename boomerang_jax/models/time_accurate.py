@@ -119,10 +119,11 @@ class TimeAccurate(AbstractFlightModel):
         foil, twist, eps = params.loads.airfoil, params.loads.matrices.twist, params.abs_eps
         if self.stall:
             normal, inplane, pitching = stall_sectional_loads(foil, v_n, upflow, twist, eps)
-        else:
-            normal, inplane = sectional_loads(foil, v_n, upflow, twist, eps)
-            pitching = linear_pitching_moment(foil, v_n, upflow, twist, eps)
-        return normal, inplane, pitching if self.pitching_moment else None
+            return normal, inplane, pitching if self.pitching_moment else None
+        normal, inplane = sectional_loads(foil, v_n, upflow, twist, eps)
+        if not self.pitching_moment:
+            return normal, inplane, None
+        return normal, inplane, linear_pitching_moment(foil, v_n, upflow, twist, eps)
 
     def _wake(self, data: BladeLoadData, air_velocity_b):
         """In-plane air speed of the CG (m/s) and the inflow modes ``[1, x, y]`` at every
