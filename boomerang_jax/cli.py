@@ -248,6 +248,7 @@ def _flight_record(design, throw, options, flight, warnings) -> dict:
         "final_inclination_deg": float(np.asarray(flight.euler)[valid][-1, 1]) / DEGREE,
         "circle_fit_radius_m": circle_radius,
         "closest_approach_m": flight.closest_approach,
+        "closest_approach_time_s": flight.closest_approach_time,
         "catch_height_m": flight.catch_height,
         "catch_error_m": flight.catch_error,
         "launch_curvature_radius_m": flight.launch_curvature_radius,
@@ -273,6 +274,7 @@ def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
         (
             "closest approach on return",
             f"{float(flight.closest_approach):.2f} m at height {float(flight.catch_height):.2f} m"
+            f" at {float(flight.closest_approach_time):.2f} s"
             if result["returned"]
             else "none (it did not come back)",
         ),

@@ -181,11 +181,28 @@ def gain_matrix(kind: str, v0, speed_inplane, upflow) -> Float[Array, "3 3"]:
     return jnp.stack([jnp.stack(r) for r in rows])
 
 
+# The solve's 3x3 algebra as broadcasts and sums, not matrix products: XLA fuses these
+# into a few elementwise kernels, where each small matrix product is a kernel of its own
+# (on a CPU the launches cost more than the arithmetic; measured in the README, Speed).
+def _mat_vec(a, x):
+    return jnp.sum(a * x, axis=-1)
+
+
+def _mat_mat(a, b):
+    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
+
+
+def _cross(a, b):
+    return jnp.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def _solve3(a, b):
-    """``a^-1 b`` for a 3x3 ``a`` by the adjugate (no LAPACK call in the hot path)."""
+    """``a^-1 b`` for a 3x3 ``a`` and a 3-vector ``b``, by the adjugate."""
     c0, c1, c2 = a[:, 0], a[:, 1], a[:, 2]
-    adj = jnp.stack([jnp.cross(c1, c2), jnp.cross(c2, c0), jnp.cross(c0, c1)])
-    return adj @ b / jnp.dot(c0, jnp.cross(c1, c2))
+    adjugate = jnp.stack([_cross(c1, c2), _cross(c2, c0), _cross(c0, c1)])
+    return _mat_vec(adjugate, b) / jnp.sum(c0 * _cross(c1, c2))
 
 
 def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, disk):
@@ -212,14 +229,15 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
 
     def frozen(v0):
         gain = gain_matrix(kind, v0, speed, up)
-        return _solve3(ra * eye + gain @ b, gain @ q0)
+        return _solve3(ra * eye + _mat_mat(gain, b), _mat_vec(gain, q0))
 
     def newton(v):
         """R(v) = rho A v - G(v0) (Q0 - B v) and dR/dv = rho A 1 + G B - (dG/dv0 (Q0 -
         B v)) e0, at fixed inputs."""
         gain, slope = jax.jvp(lambda v0: gain_matrix(kind, v0, speed, up), (v[0],), (1.0,))
-        jacobian = ra * eye + gain @ b - jnp.outer(slope @ (q0 - b @ v), eye[0])
-        return ra * v - gain @ (q0 - b @ v), jacobian
+        rest = q0 - _mat_vec(b, v)
+        jacobian = ra * eye + _mat_mat(gain, b) - _mat_vec(slope, rest)[:, None] * eye[0]
+        return ra * v - _mat_vec(gain, rest), jacobian
 
     hover = jnp.sqrt(jnp.abs(q0[0]) / (2.0 * ra))
     v = frozen(q0[0] / (2.0 * ra * jnp.sqrt(speed**2 + up**2 + hover**2 + 1e-24) + b[0, 0]))
@@ -228,7 +246,7 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
         v = v - _solve3(jacobian, residual)
     _, jacobian = newton(v)
     q0, b, speed, up, ra = args  # the last step's residual carries the gradient
-    residual = ra * v - gain_matrix(kind, v[0], speed, up) @ (q0 - b @ v)
+    residual = ra * v - _mat_vec(gain_matrix(kind, v[0], speed, up), q0 - _mat_vec(b, v))
     return v - _solve3(jax.lax.stop_gradient(jacobian), residual)
 
 
@@ -236,7 +254,8 @@ def wake_coordinates(positions_xy, d1_xy, radius):
     """Wake coordinates ``(x, y)`` of in-plane positions (module docstring): ``x``
     downstream, ``y`` along ``d2 = d3 x d1``, both over ``R``."""
     d2 = jnp.stack([-d1_xy[1], d1_xy[0]])
-    return -(positions_xy @ d1_xy) / radius, (positions_xy @ d2) / radius
+    px, py = positions_xy[..., 0], positions_xy[..., 1]
+    return -(px * d1_xy[0] + py * d1_xy[1]) / radius, (px * d2[0] + py * d2[1]) / radius
 
 
 def dynamic_rate(loads, v, speed_inplane, upflow, density, disk):

@@ -16,8 +16,9 @@ they do not depend on ``t_max`` or ``n_save``, and they are smooth in the parame
 - ``max_height``: largest CG height, reached at ``max_height_time``;
 - ``returned``: whether the flight came back: it ends at least one reference radius
   (the tip circle) nearer the thrower than its farthest point;
-- ``closest_approach`` and ``catch_height``: the smallest horizontal distance from the
-  thrower after the farthest point (the return leg), and the height there;
+- ``closest_approach``, ``closest_approach_time`` and ``catch_height``: the smallest
+  horizontal distance from the thrower after the farthest point (the return leg), when
+  and how high (without a return leg: the end point's);
 - ``catch_error``: the smallest distance from the catch point (chest height) on the
   return leg;
 - ``launch_curvature``: mean ground-track curvature over the first
@@ -66,6 +67,7 @@ class Trajectory(eqx.Module):
     max_height_time: Float[Array, ""]
     returned: Bool[Array, ""]
     closest_approach: Float[Array, ""]
+    closest_approach_time: Float[Array, ""]
     catch_height: Float[Array, ""]
     catch_error: Float[Array, ""]
     launch_curvature: Float[Array, ""]
@@ -176,6 +178,7 @@ def _outcomes(options, solution: ig.Solution, radius) -> dict:
         # nearer than the farthest point of a flight that never turned back.
         "returned": end_distance < max_distance - radius,
         "closest_approach": jnp.where(has_return_leg, _root(close.value), end_distance),
+        "closest_approach_time": jnp.where(has_return_leg, close.time, solution.end_time),
         "catch_height": jnp.where(has_return_leg, close.position[2], end[2]),
         "catch_error": jnp.where(has_return_leg, _root(catch.value), end_error),
     }

@@ -110,9 +110,6 @@ def fly(design, throw, model_name, label):
     jax.block_until_ready(flight.position)
     valid = np.asarray(flight.valid)
     theta = np.asarray(flight.euler)[valid, 1] / DEGREE
-    times, position = np.asarray(flight.times)[valid], np.asarray(flight.position)[valid]
-    reach = np.linalg.norm(position[:, :2], axis=-1)
-    after = np.arange(len(times)) >= np.argmax(reach)  # the return leg, on the save grid
     row = {
         "out_m": float(flight.max_distance),
         "apex_m": float(flight.max_height),
@@ -120,9 +117,9 @@ def fly(design, throw, model_name, label):
         "landing_distance_m": float(np.linalg.norm(np.asarray(flight.landing_point)[:2])),
         "returned": bool(flight.returned),
         "closest_approach_m": float(flight.closest_approach) if flight.returned else None,
-        "closest_approach_time_s": float(times[np.argmin(np.where(after, reach, np.inf))])
-        if flight.returned
-        else None,
+        "closest_approach_time_s": (
+            float(flight.closest_approach_time) if flight.returned else None
+        ),
         "final_inclination_deg": float(theta[-1]),
         "launch_curvature_radius_m": float(flight.launch_curvature_radius),
         "status": flight.status_name(),

@@ -90,14 +90,10 @@ def fly_all(design, angles, options):
 def outcomes(flights) -> list[dict]:
     """Per flight: return leg, closest approach on it and its time, apex, flight time,
     status."""
-    times, valid = np.asarray(flights.times), np.asarray(flights.valid)
-    reach = np.linalg.norm(np.asarray(flights.position)[..., :2], axis=-1)
     rows = []
-    for i in range(times.shape[0]):
-        r, t = np.where(valid[i], reach[i], np.nan), times[i]
+    for i in range(flights.returned.shape[0]):
         returned = bool(flights.returned[i])
-        after = np.arange(len(t)) >= np.nanargmax(r)  # the return leg, on the save grid
-        closest_time = float(t[np.nanargmin(np.where(after, r, np.inf))]) if returned else None
+        closest_time = float(flights.closest_approach_time[i]) if returned else None
         rows.append({
             "returned": returned,
             "closest_approach_m": float(flights.closest_approach[i]) if returned else None,

@@ -71,6 +71,7 @@ def test_theory_bad_input_is_one_line(capsys, args, message):
 
 SIMULATE_KEYS = [
     "flight_time_s", "landing_point_m", "max_distance_m", "max_height_m", "closest_approach_m",
+    "closest_approach_time_s",
     "launch_curvature_radius_m", "steps", "outcome", "succeeded", "returned",
     "max_height_time_s", "within_model_validity", "warnings",
 ]  # fmt: skip

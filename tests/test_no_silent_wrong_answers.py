@@ -15,6 +15,7 @@ from boomerang_jax import models
 from boomerang_jax.cli import main
 from boomerang_jax.throw import paper_throw
 from boomerang_jax.trajectory import simulate
+from boomerang_jax.units import DEGREE
 
 MODEL_NAMES = tuple(models.MODELS)
 
@@ -86,7 +87,8 @@ def test_outcomes_do_not_depend_on_t_max(vassberg, model):
         for t_max in (30.0, 1e4)
     ]
     names = ["flight_time", "max_height", "max_height_time", "max_distance",
-             "closest_approach", "catch_height", "catch_error"]  # fmt: skip
+             "closest_approach", "closest_approach_time", "catch_height",
+             "catch_error"]  # fmt: skip
     for name in names:
         a, b = (float(getattr(f, name)) for f in flights)
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=name)
@@ -97,6 +99,30 @@ def test_outcomes_do_not_depend_on_t_max(vassberg, model):
     assert float(flights[0].max_height) >= height.max()
     k = int(np.argmax(height))
     assert times[k - 1] < float(flights[0].max_height_time) < times[k + 1]
+
+
+def test_closest_approach_is_refined_between_the_save_points():
+    """A returning flight (the sport boomerang at 73 deg on Pitt-Peters + C_m, averaged
+    model): the closest approach on the return leg lies between the save points beside the
+    grid's nearest one, no farther than any of them, at the distance the grid's
+    interpolant has there."""
+    sport = bj.load_design("sport_twoarm")
+    throw = bj.Throw(speed=25.0, spin=2 * np.pi * 10.0, inclination=73 * DEGREE,
+                     release_height=1.5)  # fmt: skip
+    model = bj.SpinAveraged(inflow="pitt-peters", pitching_moment=True)
+    flight = simulate(sport, throw, bj.SimulationOptions(model=model, n_save=2001))
+    assert bool(flight.returned)
+    ok = np.asarray(flight.valid)
+    times = np.asarray(flight.times)[ok]
+    reach = np.linalg.norm(np.asarray(flight.position)[ok, :2], axis=-1)
+    on_return = np.arange(len(times)) >= int(np.argmax(reach))
+    k = int(np.argmin(np.where(on_return, reach, np.inf)))
+    when = float(flight.closest_approach_time)
+    assert times[k - 1] < when < times[k + 1]
+    assert float(flight.closest_approach) <= reach[on_return].min()
+    np.testing.assert_allclose(
+        float(flight.closest_approach), np.interp(when, times, reach), rtol=1e-3
+    )
 
 
 @pytest.mark.slow

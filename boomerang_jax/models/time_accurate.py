@@ -163,13 +163,13 @@ class TimeAccurate(AbstractFlightModel):
                 lambda upflow: self.section(p, v_n, upflow)[0], (v_z - induced,),
                 (jnp.ones_like(v_z),),
             )  # fmt: skip
-            loads_0 = modes @ (weight * (normal + slope * induced))
-            stiffness = (modes * (weight * slope)) @ modes.T
+            loads_0 = jnp.sum(modes * (weight * (normal + slope * induced)), axis=-1)
+            stiffness = jnp.sum(modes[:, None] * modes[None] * (weight * slope), axis=-1)
             v = quasi_steady(
                 self.inflow.kind, loads_0, stiffness, speed, -air_velocity_b[2], p.air_density,
                 data.disk,
             )  # fmt: skip
-            induced = v @ modes
+            induced = jnp.sum(v[:, None] * modes, axis=0)
         return induced
 
     def body_loads(self, params: FlightParameters, air_velocity_b, omega_b, inflow=None):
