@@ -169,6 +169,12 @@ def kernel_costs(design, throw, evaluations=20000, batch=256):
 
     spread = 1 + 0.01 * jnp.linspace(-1.0, 1.0, batch)  # a batch of nearby states
     out = {}
+    inflow = TimeAccurate(inflow="pitt-peters")
+    params = integrate.flight_parameters(design, throw, SimulationOptions(model=inflow))
+    call = lambda y, p: inflow.vector_field(0.0, y, p)  # noqa: E731
+    out["time_accurate_inflow_field_us"] = per_call(
+        call, inflow.initial_state(throw), params, evaluations
+    )
     for model, key in [(TimeAccurate(), "time_accurate"), (SpinAveraged(), "averaged")]:
         params = integrate.flight_parameters(design, throw, SimulationOptions(model=model))
         y0 = model.initial_state(throw)
@@ -377,6 +383,7 @@ def main():
     us = lambda x: f"{x:.3g} us"  # noqa: E731
     kernels = {
         "time_accurate_field_us": "time-accurate vector field, per call",
+        "time_accurate_inflow_field_us": "time-accurate field with Pitt-Peters, per call",
         "time_accurate_field_batched_us_per_throw": "time-accurate field, batched, per throw",
         "averaged_field_us": "averaged vector field, per call",
         "averaged_field_batched_us_per_throw": "averaged field, batched, per throw",
