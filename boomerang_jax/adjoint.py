@@ -201,7 +201,8 @@ def _diffeqsolve(problem, args, y0, moving_ts, record):
     subs += [dfx.SubSaveAt(steps=True, fn=fn)]
     subs += [dfx.SubSaveAt(t1=True)]
     solver = _StepEndRecorder(problem.solver) if record else problem.solver
-    event = dfx.Event(problem.conditions, root_finder=problem.root_finder)
+    # Each condition fires when it crosses from positive to zero (`boomerang_jax.events`).
+    event = dfx.Event(problem.conditions, root_finder=problem.root_finder, direction=False)
     return dfx.diffeqsolve(
         problem.term, solver, t0=0.0, t1=problem.t_max, dt0=problem.dt0, y0=y0, args=args,
         stepsize_controller=problem.controller, event=event,

@@ -7,9 +7,11 @@ an adaptive (integral) step-size controller: the problems are smooth and non-sti
 default is Dopri5 (``SimulationOptions.solver``; README, Speed, compares the pairs).
 Where ``SimulationOptions.unrolled``, the Runge-Kutta stages are written out
 (`boomerang_jax.solvers`). Ground contact, the optional catch and the model's own
-events are continuous `diffrax.Event`s located by an optimistix Newton root finder, so
-the event time, and everything measured at it, is differentiable (without the root
-finder the event-time gradient would silently be zero).
+events are continuous `diffrax.Event`s: each condition is positive until its event, which
+fires when it crosses to zero, located on the step's interpolant by bisection
+(`boomerang_jax.events`), so the event time, and everything measured at it, is
+differentiable (without the root finder the event-time gradient would silently be
+zero).
 
 The solve saves the state on a uniform grid (series for plots), over the first
 revolutions (the launch curvature), at every accepted step (the solution's own nodes,
@@ -28,16 +30,16 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Float, PyTree
 
 from .adjoint import ReplayAdjoint
+from .events import SummedBisection
 from .models import FlightParameters
 from .options import SOLVERS, UNROLLED, SimulationOptions
 from .status import Status
 
-EVENT_ROOT_FINDER = optx.Newton(rtol=1e-10, atol=1e-10)
+EVENT_ROOT_FINDER = SummedBisection(rtol=1e-10, atol=1e-10)
 
 # Every model's flat state starts with the CG position and velocity (earth, SI): the
 # nodes keep those alone, or the whole state where the model asks for it.
@@ -187,7 +189,7 @@ def _solve_diffrax(problem: _Problem, options, conditions) -> _Solved:
         problem.term, _solver(options), t0=0.0, t1=options.t_max, dt0=problem.first_step,
         y0=problem.y0, args=problem.params, saveat=saveat,
         stepsize_controller=_controller(options),
-        event=dfx.Event(conditions, root_finder=EVENT_ROOT_FINDER),
+        event=dfx.Event(conditions, root_finder=EVENT_ROOT_FINDER, direction=False),
         max_steps=options.steps_limit, adjoint=adjoint_, throw=False,
     )  # fmt: skip
     (grid_ts, launch_ts, step_ts, end_ts) = sol.ts

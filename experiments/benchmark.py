@@ -299,6 +299,9 @@ def main():
             jax.block_until_ready(with_inflow(design, throw)).steps
         )
         singles[f"{key}_inflow_s_per_flight"] = functools.partial(with_inflow, design, throw)
+        run = batched(inflow_options, throw)
+        jax.block_until_ready(run(design, throws))
+        batches[f"{key}_inflow_batch_s"] = functools.partial(run, design, throws)
     n_numbers = sum(np.size(x) for x in jax.tree_util.tree_leaves(eqx.filter(design, eqx.is_array)))
     results["design_numbers"] = int(n_numbers)
 
@@ -309,6 +312,9 @@ def main():
             results[f"{key}_inflow_s_per_flight"] / results[f"{key}_s_per_flight"]
         )
         results[f"{key}_batched_s_per_flight"] = batch_times[f"{key}_batch_s"] / args.batch
+        results[f"{key}_inflow_batched_over_none"] = (
+            batch_times[f"{key}_inflow_batch_s"] / batch_times[f"{key}_batch_s"]
+        )
         other = other_adjoint(results[f"{key}_adjoint"])
         for suffix in ("", f"_{other}"):
             results[f"{key}_grad{suffix}_over_forward"] = (
@@ -379,6 +385,9 @@ def main():
          f"{r['time_accurate_inflow_over_none']:.2f}x ({r['time_accurate_inflow_steps']} steps)"),
         ("  averaged",
          f"{r['averaged_inflow_over_none']:.2f}x ({r['averaged_inflow_steps']} steps)"),
+        (f"Pitt-Peters inflow on / off, batch of {r['batch']}: time-accurate",
+         f"{r['time_accurate_inflow_batched_over_none']:.2f}x"),
+        ("  averaged", f"{r['averaged_inflow_batched_over_none']:.2f}x"),
     ]  # fmt: skip
     us = lambda x: f"{x:.3g} us"  # noqa: E731
     kernels = {

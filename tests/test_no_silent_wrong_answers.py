@@ -125,6 +125,32 @@ def test_closest_approach_is_refined_between_the_save_points():
     )
 
 
+def test_a_descent_that_touches_the_ground_within_a_step_lands():
+    """One of the realistic-scatter throws of the sport boomerang (averaged model,
+    Pitt-Peters + C_m): it hovers down at 0.1 m/s, and the solver's step that reaches the
+    ground ends rising again below it. The event is still located in that step: the
+    flight lands (it used to end "solver failed", Newton from the step's end leaving the
+    step), at the time a tighter solve finds, on the ground."""
+    from boomerang_jax import montecarlo as mc
+
+    sport = bj.load_design("sport_twoarm")
+    base = bj.Throw(speed=25.0, spin=2 * np.pi * 10.0, inclination=73 * DEGREE,
+                    release_height=1.5)  # fmt: skip
+    numbers = dict(
+        speed=25.833739051484844, chi=0.6316806423474823, inclination=1.2033688426665567,
+        elevation=-0.028240932695608217, aim=1.5849932399154278,
+        release_height=1.4251475530655844, wind_speed=0.5010681004565836,
+        wind_toward=3.5299996275258994,
+    )  # fmt: skip
+    throw = mc.throw_at(base, sport, {k: jnp.asarray(v) for k, v in numbers.items()})
+    model = bj.SpinAveraged(inflow="pitt-peters", pitching_moment=True)
+    flight = simulate(sport, throw, bj.SimulationOptions(model=model))
+    tight = simulate(sport, throw, bj.SimulationOptions(model=model, rtol=1e-9, atol=1e-9))
+    assert flight.status_name() == "landed" and tight.status_name() == "landed"
+    assert abs(float(flight.landing_point[2])) < 1e-9
+    np.testing.assert_allclose(float(flight.flight_time), float(tight.flight_time), atol=0.01)
+
+
 @pytest.mark.slow
 def test_random_designs_and_throws_give_no_nan_and_flag_every_failure(vassberg):
     """Property test: seeded random designs (chord, taper, sweep, mass, C_l0) and
