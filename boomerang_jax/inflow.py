@@ -192,17 +192,11 @@ def _mat_mat(a, b):
     return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
 
 
-def _cross(a, b):
-    return jnp.stack(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-
-
 def _solve3(a, b):
     """``a^-1 b`` for a 3x3 ``a`` and a 3-vector ``b``, by the adjugate."""
     c0, c1, c2 = a[:, 0], a[:, 1], a[:, 2]
-    adjugate = jnp.stack([_cross(c1, c2), _cross(c2, c0), _cross(c0, c1)])
-    return _mat_vec(adjugate, b) / jnp.sum(c0 * _cross(c1, c2))
+    adjugate = jnp.stack([jnp.cross(c1, c2), jnp.cross(c2, c0), jnp.cross(c0, c1)])
+    return _mat_vec(adjugate, b) / jnp.sum(c0 * jnp.cross(c1, c2))
 
 
 def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, disk):
