@@ -57,6 +57,11 @@ from .throw import Throw as Throw  # noqa: E402
 from .throw import Wind as Wind  # noqa: E402
 from .throw import horizontal_wind as horizontal_wind  # noqa: E402
 from .throw import paper_throw as paper_throw  # noqa: E402
+from .track import Track as Track  # noqa: E402
+from .track import TrackError as TrackError  # noqa: E402
+from .track import load_track as load_track  # noqa: E402
+from .track import synthetic_track as synthetic_track  # noqa: E402
+from .track import write_track_csv as write_track_csv  # noqa: E402
 from .trajectory import Trajectory as Trajectory  # noqa: E402
 from .trajectory import simulate as simulate  # noqa: E402
 from .validation import DesignError as DesignError  # noqa: E402

@@ -284,17 +284,40 @@ def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
     ]
 
 
+def _check_track_arguments(args) -> None:
+    """The synthetic-track options, and that its file can be written, before the flight."""
+    from pathlib import Path
+
+    from .validation import DesignError
+
+    if not args.track_rate_hz > 0:
+        raise DesignError(f"--track-rate-hz = {args.track_rate_hz:g}; must be > 0")
+    if not args.track_noise_m >= 0:
+        raise DesignError(f"--track-noise-m = {args.track_noise_m:g}; must be >= 0 (m)")
+    path = Path(args.track_csv)
+    if path.is_dir() or not path.parent.is_dir():
+        where = "is a directory" if path.is_dir() else "is in a folder that does not exist"
+        raise DesignError(f"--track-csv {args.track_csv}: {where}; give a file path")
+
+
 def _simulate(args) -> int:
     from .design_io import load_design
     from .options import SimulationOptions
     from .trajectory import simulate
 
+    if args.track_csv is not None:
+        _check_track_arguments(args)
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     options = SimulationOptions(
         model=_model_from_args(args), rtol=args.rtol, atol=args.rtol, t_max=args.t_max
     )
     flight = simulate(design, throw, options)
+    if args.track_csv is not None:
+        from .track import synthetic_track, write_track_csv
+
+        track = synthetic_track(flight, args.track_rate_hz, args.track_noise_m, args.seed)
+        write_track_csv(track, args.track_csv)
     warnings = _flight_warnings(flight, options)
     result = _flight_record(design, throw, options, flight, warnings)
     if args.plot:
@@ -302,6 +325,9 @@ def _simulate(args) -> int:
 
         plot_flight({args.model: flight}, args.plot, design=design, throw=throw)
         result["plot"] = str(args.plot)
+    if args.track_csv is not None:
+        result["track_csv"] = str(args.track_csv)
+        result["track_points"] = track.n
     if args.json:
         print(jsonio.dumps(result, indent=2))
     else:
@@ -311,6 +337,8 @@ def _simulate(args) -> int:
             print(f"{k:<{width}}  {v}")
         if args.plot:
             print(f"{'plot':<{width}}  {args.plot}")
+        if args.track_csv is not None:
+            print(f"{'track':<{width}}  {args.track_csv} ({track.n} points)")
         for warning in warnings:
             print(f"boomerang simulate: warning: {warning}", file=sys.stderr)
     # A flight that did not land or get caught (airborne at t_max, a failed solve, spin
@@ -398,6 +426,18 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
     sim.add_argument("--plot", default=None, help="write a PNG of the flight here")
+    sim.add_argument(
+        "--track-csv", default=None,
+        help="write the flight as a synthetic track (CSV: t [s], x, y, z, sigma [m])",
+    )  # fmt: skip
+    sim.add_argument(
+        "--track-rate-hz", type=float, default=60.0, help="synthetic track frame rate (Hz)"
+    )
+    sim.add_argument(
+        "--track-noise-m", type=float, default=0.03,
+        help="synthetic track noise, standard deviation per coordinate (m)",
+    )  # fmt: skip
+    sim.add_argument("--seed", type=int, default=0, help="synthetic track noise seed")
     sim.set_defaults(run=_simulate)
 
     optimize = commands.add_parser(

@@ -146,3 +146,18 @@ def node_extremum(measure: Measure, times, position, velocity, mask, maximise: b
     (v0, t0, p0), (v1, t1, p1) = at(0), at(1)
     pick = lambda a, b: jnp.where(j == 0, a, b)  # noqa: E731
     return Extremum(pick(v0, v1), pick(t0, t1), pick(p0, p1), k)
+
+
+def hermite_positions(times, position, velocity, at):
+    """The nodes' interpolant (module docstring) at the times ``at`` (s): positions
+    ``(len(at), 3)`` (m). ``times`` (n,), increasing and finite, ``position`` and
+    ``velocity`` (n, 3); times outside ``[times[0], times[-1]]`` take the end
+    interval's cubic (extrapolated). Differentiable in the node values."""
+    times, at = jnp.asarray(times), jnp.asarray(at)
+    i = jnp.clip(jnp.searchsorted(times, at, side="right") - 1, 0, times.shape[0] - 2)
+    t0, t1 = times[i], times[i + 1]
+    c = hermite_coefficients(
+        t0[:, None], t1[:, None], position[i], position[i + 1], velocity[i], velocity[i + 1]
+    )
+    s = ((at - t0) / (t1 - t0))[:, None]
+    return c[0] + s * (c[1] + s * (c[2] + s * c[3]))
