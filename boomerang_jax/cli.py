@@ -368,6 +368,95 @@ def _optimize(args) -> int:
     return 0
 
 
+def _free_space(args, design, throw):
+    """The `DesignSpace` of ``--free`` (``name`` or ``name=LOW:HIGH`` in the variable's
+    default unit: deg for angles, SI otherwise) about the design and the throw."""
+    from .fit import default_variable
+    from .parameters import DesignSpace, Variable, _get
+    from .validation import DesignError
+
+    variables = []
+    for item in filter(None, (part.strip() for part in args.free.split(","))):
+        name, _, bounds = item.partition("=")
+        if bounds:
+            try:
+                low, high = (float(x) for x in bounds.split(":"))
+            except ValueError:
+                raise DesignError(f"--free {item!r}: bounds are LOW:HIGH, two numbers") from None
+            unit = "deg" if name.split("[")[0] in _ANGLE_VARIABLES else None
+            variables.append(Variable(name, low, high, unit))
+        else:
+            probe = Variable(name, -1e300, 1e300)  # only to read the base value
+            variables.append(default_variable(name, float(_get(design, throw, None, probe))))
+    if not variables:
+        raise DesignError("--free: name at least one number, e.g. --free speed,inclination")
+    return DesignSpace(tuple(variables), design, throw)
+
+
+_ANGLE_VARIABLES = ("inclination", "elevation", "aim", "angle_of_attack", "sweep", "arm_angle",
+                    "twist", "dihedral")  # fmt: skip
+
+
+def _fit(args) -> int:
+    from pathlib import Path
+
+    from . import jsonio
+    from .design_io import load_design, save_design
+    from .fit import fit
+    from .options import SimulationOptions
+    from .track import load_track
+    from .validation import DesignError
+
+    if len(args.tracks) != 1:
+        raise DesignError(
+            f"{len(args.tracks)} tracks given; fitting several flights jointly is not built yet"
+        )
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise DesignError(f"--out {args.out}: is a file; give a folder")
+    track = load_track(args.tracks[0])
+    design = load_design(args.design, args.coefficient_set)
+    throw = _throw_from_args(args, design)
+    space = _free_space(args, design, throw)
+    options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol)
+    if not args.quiet:
+        free = ", ".join(space.names)
+        print(f"boomerang fit: {track.n} points of {track.source}, free {free} ({args.model});"
+              " compiling and fitting...", file=sys.stderr, flush=True)  # fmt: skip
+    result = fit(space, track, options)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {"track": str(args.tracks[0]), "points": track.n, "model": args.model,
+              **result.as_dict()}  # fmt: skip
+    (out / "fit.json").write_text(jsonio.dumps(record, indent=2))
+    save_design(result.design, out / "fitted.toml",
+                description=f"fitted to {track.source} by boomerang fit",
+                source=f"boomerang fit of {args.design}")  # fmt: skip
+    from .plotting import plot_fit
+
+    plot_fit(track, result.residuals_m, out / "fit.png",
+             title=f"{design.name}: {args.model} model fitted to {track.source} "
+             f"(free {', '.join(space.names)}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
+    if args.json:
+        print(jsonio.dumps(record, indent=2))
+    else:
+        for name, value, error, unit, ok in zip(
+            result.names,
+            result.values,
+            result.std_errors,
+            result.units,
+            result.identifiable,
+            strict=True,
+        ):
+            flag = "" if ok else "  (not identifiable from this track)"
+            print(f"{name:<18} {value:12.6g} +- {error:.3g} {unit}{flag}")
+        print(f"rms residual {result.rms_residual_m:.4f} m; {result.iterations} iterations; "
+              f"{'converged' if result.converged else 'NOT converged'}")  # fmt: skip
+        for combination in result.unidentified:
+            print(f"the track cannot determine: {combination}")
+        print(f"written: {out / 'fit.json'}, {out / 'fitted.toml'}, {out / 'fit.png'}")
+    return 0 if result.converged else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .aero import REVERSED_FLOW
     from .inflow import INFLOW_KINDS
@@ -439,6 +528,25 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     sim.add_argument("--seed", type=int, default=0, help="synthetic track noise seed")
     sim.set_defaults(run=_simulate)
+
+    fitting = commands.add_parser(
+        "fit",
+        allow_abbrev=False,
+        help="fit design and release numbers to an observed track (least squares)",
+    )
+    fitting.add_argument("tracks", nargs="+", help="track file (CSV or JSON: t, x, y, z, sigma)")
+    _add_throw_arguments(fitting)
+    add_model_arguments(fitting, "averaged")
+    fitting.add_argument(
+        "--free", required=True,
+        help="numbers to fit, comma-separated: name or name=LOW:HIGH (deg for angles, SI "
+        "otherwise), e.g. speed,inclination,cl0",
+    )  # fmt: skip
+    fitting.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
+    fitting.add_argument("--out", default="out/fit", help="output folder")
+    fitting.add_argument("--json", action="store_true", help="print fit.json to stdout")
+    fitting.add_argument("--quiet", action="store_true", help="no progress line")
+    fitting.set_defaults(run=_fit)
 
     optimize = commands.add_parser(
         "optimize",

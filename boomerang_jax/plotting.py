@@ -575,3 +575,40 @@ def figure(*args, **kwargs):
     figures filled by `four_view`, `time_series` or subfigures."""
     kwargs.setdefault("layout", "constrained")
     return plt.figure(*args, **kwargs)
+
+
+def plot_fit(track, residuals_m, path, title: str = "") -> Path:
+    """The fit of a track: plan view (x, y) and side view (distance from the thrower,
+    height) of the observed points and the fitted flight at their times, and the
+    residuals (fitted minus observed, m) per coordinate against time."""
+    observed = np.asarray(track.positions)
+    fitted = observed + np.asarray(residuals_m)
+    t = np.asarray(track.times)
+    fig, axes = subplots(1, 3, figsize=(15, 4.6))
+    plan, side, resid = axes
+    for ax, (a, b), (xl, yl) in (
+        (plan, (observed[:, 0], observed[:, 1]), ("x (m)", "y (m)")),
+        (side, (np.hypot(observed[:, 0], observed[:, 1]), observed[:, 2]),
+         ("horizontal distance from the thrower (m)", "height z (m)")),
+    ):  # fmt: skip
+        ax.plot(a, b, ".", ms=3, color="0.5", label="track")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.grid(alpha=0.3)
+    plan.plot(fitted[:, 0], fitted[:, 1], "-", color="C3", label="fit")
+    side.plot(np.hypot(fitted[:, 0], fitted[:, 1]), fitted[:, 2], "-", color="C3", label="fit")
+    plan.plot([0.0], [0.0], "k^", label="thrower")
+    plan.set_aspect("equal", adjustable="datalim")
+    plan.legend(loc="best", fontsize=8)
+    plan.set_title("plan view")
+    side.set_title("side view")
+    for k, name in enumerate("xyz"):
+        resid.plot(t, residuals_m[:, k], ".", ms=2.5, label=f"{name}")
+    resid.set_xlabel("time since release (s)")
+    resid.set_ylabel("fit minus track (m)")
+    resid.set_title("residuals")
+    resid.legend(loc="best", fontsize=8)
+    resid.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return save_figure(fig, path)
