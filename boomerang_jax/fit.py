@@ -162,6 +162,11 @@ def fit(space: DesignSpace, track: Track, options: SimulationOptions | None = No
     space's base design and throw; ``options`` the flight model and solver settings
     (default: the averaged model)."""
     options = SimulationOptions(model="averaged") if options is None else options
+    if track.times[0] < 0:
+        raise DesignError(
+            f"{track.source}: t = {track.times[0]:g} s; a track's times are from the release "
+            "(t >= 0)"
+        )
     if track.n * 3 <= len(space.variables):
         raise DesignError(
             f"{track.source}: {track.n} points give {3 * track.n} residuals for "

@@ -145,3 +145,7 @@ def test_boomerang_fit_refuses_bad_requests_in_one_line(tmp_path, capsys):
         assert expected in err and err.count("\n") == 1, err
     assert main(["fit", str(track), str(track), "--free", "speed"]) == 2
     assert "jointly is not built yet" in capsys.readouterr().err
+    early = tmp_path / "early.csv"
+    early.write_text("t,x,y,z\n" + "".join(f"{0.1 * k - 0.2},{k},0,1\n" for k in range(8)))
+    assert main(["fit", str(early), "--free", "speed", "--out", str(tmp_path / "o")]) == 2
+    assert "times are from the release" in capsys.readouterr().err
