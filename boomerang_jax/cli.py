@@ -1,7 +1,9 @@
 """The ``boomerang`` command line.
 
 ``boomerang theory``: a design's mass properties and the paper's Sec. VII-VIII numbers.
-``boomerang simulate``: one flight, with any flight model (``--model``).
+``boomerang simulate``: one flight, with any flight model (``--model``); optionally its
+synthetic track (``--track-csv``).
+``boomerang fit``: design and release numbers fitted to a track (`boomerang_jax.fit`).
 ``boomerang optimize``: a design study (`boomerang_jax.studies`).
 ``boomerang montecarlo``: catch probability over scattered throws.
 Bad input prints one line naming the field and the allowed range, and exits with 2.
@@ -407,35 +409,38 @@ def _fit(args) -> int:
     from .track import load_track
     from .validation import DesignError
 
-    if len(args.tracks) != 1:
-        raise DesignError(
-            f"{len(args.tracks)} tracks given; fitting several flights jointly is not built yet"
-        )
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise DesignError(f"--out {args.out}: is a file; give a folder")
-    track = load_track(args.tracks[0])
+    tracks = [load_track(path) for path in args.tracks]
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     space = _free_space(args, design, throw)
     options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol)
+    sources = ", ".join(t.source for t in tracks)
     if not args.quiet:
         free = ", ".join(space.names)
-        print(f"boomerang fit: {track.n} points of {track.source}, free {free} ({args.model});"
+        points = sum(t.n for t in tracks)
+        shared = " (design numbers shared, release numbers per track)" if len(tracks) > 1 else ""
+        print(f"boomerang fit: {points} points of {sources}, free {free}{shared} ({args.model});"
               " compiling and fitting...", file=sys.stderr, flush=True)  # fmt: skip
-    result = fit(space, track, options)
+    result = fit(space, tracks, options)
     out.mkdir(parents=True, exist_ok=True)
-    record = {"track": str(args.tracks[0]), "points": track.n, "model": args.model,
-              **result.as_dict()}  # fmt: skip
+    record = {"tracks": [str(p) for p in args.tracks], "points": [t.n for t in tracks],
+              "model": args.model, **result.as_dict()}  # fmt: skip
     (out / "fit.json").write_text(jsonio.dumps(record, indent=2))
     save_design(result.design, out / "fitted.toml",
-                description=f"fitted to {track.source} by boomerang fit",
+                description=f"fitted to {sources} by boomerang fit",
                 source=f"boomerang fit of {args.design}")  # fmt: skip
     from .plotting import plot_fit
 
-    plot_fit(track, result.residuals_m, out / "fit.png",
-             title=f"{design.name}: {args.model} model fitted to {track.source} "
-             f"(free {', '.join(space.names)}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
+    figures = []
+    for k, track in enumerate(tracks):
+        name = "fit.png" if len(tracks) == 1 else f"fit_{k + 1}.png"
+        figures.append(out / name)
+        plot_fit(track, result.track_residuals(k), figures[-1],
+                 title=f"{design.name}: {args.model} model fitted to {track.source} "
+                 f"(free {', '.join(space.names)}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
     if args.json:
         print(jsonio.dumps(record, indent=2))
     else:
@@ -453,7 +458,8 @@ def _fit(args) -> int:
               f"{'converged' if result.converged else 'NOT converged'}")  # fmt: skip
         for combination in result.unidentified:
             print(f"the track cannot determine: {combination}")
-        print(f"written: {out / 'fit.json'}, {out / 'fitted.toml'}, {out / 'fit.png'}")
+        written = [out / "fit.json", out / "fitted.toml", *figures]
+        print(f"written: {', '.join(str(p) for p in written)}")
     return 0 if result.converged else 1
 
 
@@ -534,7 +540,11 @@ def build_parser() -> argparse.ArgumentParser:
         allow_abbrev=False,
         help="fit design and release numbers to an observed track (least squares)",
     )
-    fitting.add_argument("tracks", nargs="+", help="track file (CSV or JSON: t, x, y, z, sigma)")
+    fitting.add_argument(
+        "tracks", nargs="+",
+        help="track files (CSV or JSON: t, x, y, z, sigma); several: one boomerang's throws, "
+        "the design numbers shared and the release numbers fitted per track",
+    )  # fmt: skip
     _add_throw_arguments(fitting)
     add_model_arguments(fitting, "averaged")
     fitting.add_argument(

@@ -53,15 +53,57 @@ SINGULAR_FLOOR = 1e-12  # singular values below this share of the largest: a bli
 TAIL_S = 0.5  # simulated past the track's last time (s)
 
 
-def simulation_options(track: Track, options: SimulationOptions) -> SimulationOptions:
-    """``options`` for fitting ``track``: forward mode, simulated to ``TAIL_S`` past the
-    track's last time, with a save grid `GRID_PER_FRAME` times the track's mean frame
-    rate (at least every 10 ms)."""
-    t_end = float(track.times[-1]) + TAIL_S
-    frame = float(np.median(np.diff(track.times)))
+def simulation_options(tracks, options: SimulationOptions) -> SimulationOptions:
+    """``options`` for fitting ``tracks`` (a `Track` or several): forward mode,
+    simulated to ``TAIL_S`` past the last track time, with a save grid `GRID_PER_FRAME`
+    times the fastest track's median frame rate (at least every 10 ms)."""
+    tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
+    t_end = max(float(t.times[-1]) for t in tracks) + TAIL_S
+    frame = min(float(np.median(np.diff(t.times))) for t in tracks)
     spacing = min(frame / GRID_PER_FRAME, 0.01)
     n_save = int(math.ceil(t_end / spacing)) + 1
     return dataclasses.replace(options, adjoint="forward", t_max=t_end, n_save=n_save)
+
+
+class Layout(eqx.Module):
+    """How the fitted vector is laid out over several tracks: the design numbers (the
+    variables at ``shared``) once, then each track's own copy of the release numbers (at
+    ``own``); with one track, the variables in their own order."""
+
+    shared: tuple[int, ...] = eqx.field(static=True)
+    own: tuple[int, ...] = eqx.field(static=True)
+    n_tracks: int = eqx.field(static=True)
+
+    @classmethod
+    def of(cls, space: DesignSpace, n_tracks: int) -> "Layout":
+        from .parameters import THROW_NUMBERS
+
+        p = len(space.variables)
+        if n_tracks == 1:
+            return cls(tuple(range(p)), (), 1)
+        release = set(THROW_NUMBERS) | {"chi"}
+        own = tuple(i for i, v in enumerate(space.variables) if v.base_name in release)
+        return cls(tuple(i for i in range(p) if i not in own), own, n_tracks)
+
+    def per_track(self, z, i: int):
+        """The space's vector for track ``i`` from the fitted vector ``z``."""
+        n_shared, n_own = len(self.shared), len(self.own)
+        full = jnp.zeros(n_shared + n_own, dtype=z.dtype)
+        full = full.at[jnp.asarray(self.shared, dtype=int)].set(z[:n_shared])
+        if n_own:
+            mine = z[n_shared + i * n_own : n_shared + (i + 1) * n_own]
+            full = full.at[jnp.asarray(self.own, dtype=int)].set(mine)
+        return full
+
+    def joint(self, per_variable) -> np.ndarray:
+        """A per-variable array laid out as the fitted vector."""
+        a = np.asarray(per_variable)
+        return np.concatenate([a[list(self.shared)], np.tile(a[list(self.own)], self.n_tracks)])
+
+    def names(self, names) -> tuple[str, ...]:
+        """The fitted vector's names: a release number of track ``k`` as ``name@k``."""
+        own = [f"{names[i]}@{k + 1}" for k in range(self.n_tracks) for i in self.own]
+        return tuple([names[i] for i in self.shared] + own)
 
 
 def model_positions(design, throw, options: SimulationOptions, times):
@@ -84,7 +126,9 @@ class FitResult(eqx.Module):
     unit, keyed by name; the correlation matrix (in `names` order); the weighted
     Jacobian's singular values (columns in bound widths) and the directions the track
     cannot determine; RMS position residual (m); iterations and whether the solver
-    converged; the fitted design and throw; the residuals per point (m, ``(n, 3)``)."""
+    converged; the fitted design and the first track's throw (``throws``: every track's);
+    the residuals per point (m, ``(n, 3)``, the tracks one after the other, their sizes
+    in ``track_points``)."""
 
     names: tuple[str, ...] = eqx.field(static=True)
     units: tuple[str, ...] = eqx.field(static=True)
@@ -99,8 +143,15 @@ class FitResult(eqx.Module):
     converged: bool
     design: object
     throw: object
+    throws: tuple
     residuals_m: np.ndarray
-    initial: np.ndarray
+    track_points: tuple[int, ...] = eqx.field(static=True)
+    initial: np.ndarray = None
+
+    def track_residuals(self, k: int) -> np.ndarray:
+        """The residuals (m, ``(n, 3)``) of track ``k`` (0-based)."""
+        start = sum(self.track_points[:k])
+        return self.residuals_m[start : start + self.track_points[k]]
 
     def as_dict(self) -> dict:
         """The ``fit.json`` record."""
@@ -126,21 +177,23 @@ def _weights(track: Track) -> np.ndarray:
     return 1.0 / track.sigma if track.has_sigma else np.ones(track.n)
 
 
-def _residuals(z, space, data, options):
-    """The weighted residuals (module docstring) at ``z``; ``data`` the track's times,
-    positions and weights."""
-    times, observed, weights = data
-    design, throw = space.build(z)
-    p, _ = model_positions(design, throw, options, times)
-    return ((p - observed) * weights).reshape(-1)
+def _residuals(z, space, layout, data, options):
+    """The weighted residuals (module docstring) of every track at the fitted vector
+    ``z``; ``data`` per track its times, positions and weights."""
+    out = []
+    for i, (times, observed, weights) in enumerate(data):
+        design, throw = space.build(layout.per_track(z, i))
+        p, _ = model_positions(design, throw, options, times)
+        out.append(((p - observed) * weights).reshape(-1))
+    return jnp.concatenate(out)
 
 
 @eqx.filter_jit
-def _least_squares(space, z0, data, options, max_steps, rtol, atol):
-    """Levenberg-Marquardt from ``z0`` (compiled once per space, track shape and
+def _least_squares(space, layout, z0, data, options, max_steps, rtol, atol):
+    """Levenberg-Marquardt from ``z0`` (compiled once per space, track shapes and
     options)."""
     solution = optx.least_squares(
-        lambda z, _: _residuals(z, space, data, options),
+        lambda z, _: _residuals(z, space, layout, data, options),
         optx.LevenbergMarquardt(rtol=rtol, atol=atol),
         z0,
         max_steps=max_steps,
@@ -151,37 +204,52 @@ def _least_squares(space, z0, data, options, max_steps, rtol, atol):
 
 
 @eqx.filter_jit
-def _residuals_and_jacobian(space, data, options, z):
-    residual = lambda x: _residuals(x, space, data, options)  # noqa: E731
+def _residuals_and_jacobian(space, layout, data, options, z):
+    residual = lambda x: _residuals(x, space, layout, data, options)  # noqa: E731
     return residual(z), jax.jacfwd(residual)(z)
 
 
-def fit(space: DesignSpace, track: Track, options: SimulationOptions | None = None,
+def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None,
         max_steps: int = 60, rtol: float = 1e-8, atol: float = 1e-8) -> FitResult:  # fmt: skip
-    """Fit ``space``'s free numbers to ``track`` (module docstring), starting from the
-    space's base design and throw; ``options`` the flight model and solver settings
-    (default: the averaged model)."""
+    """Fit ``space``'s free numbers to ``tracks`` (a `Track` or several; module
+    docstring), starting from the space's base design and throw; ``options`` the flight
+    model and solver settings (default: the averaged model).
+
+    With several tracks (one boomerang, several throws) the design numbers are shared
+    and each track has its own copy of the release numbers (`Layout`), all started from
+    the space's base throw."""
     options = SimulationOptions(model="averaged") if options is None else options
-    if track.times[0] < 0:
+    tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
+    if not tracks:
+        raise DesignError("no track to fit")
+    layout = Layout.of(space, len(tracks))
+    n_free = len(layout.shared) + len(layout.own) * len(tracks)
+    for track in tracks:
+        if track.times[0] < 0:
+            raise DesignError(
+                f"{track.source}: t = {track.times[0]:g} s; a track's times are from the "
+                "release (t >= 0)"
+            )
+    n_points = sum(t.n for t in tracks)
+    if 3 * n_points <= n_free:
         raise DesignError(
-            f"{track.source}: t = {track.times[0]:g} s; a track's times are from the release "
-            "(t >= 0)"
+            f"{', '.join(t.source for t in tracks)}: {n_points} points give {3 * n_points} "
+            f"residuals for {n_free} free numbers; the fit needs more"
         )
-    if track.n * 3 <= len(space.variables):
-        raise DesignError(
-            f"{track.source}: {track.n} points give {3 * track.n} residuals for "
-            f"{len(space.variables)} free numbers; the fit needs more"
-        )
-    fit_options = simulation_options(track, options)
-    data = (jnp.asarray(track.times), jnp.asarray(track.positions),
-            jnp.asarray(_weights(track))[:, None])  # fmt: skip
-    z0 = space.initial()
-    z, steps, result = _least_squares(space, z0, data, fit_options, max_steps, rtol, atol)
+    fit_options = simulation_options(tracks, options)
+    data = tuple(
+        (jnp.asarray(t.times), jnp.asarray(t.positions), jnp.asarray(_weights(t))[:, None])
+        for t in tracks
+    )
+    lower, upper = layout.joint(space.lower), layout.joint(space.upper)
+    z = jnp.asarray(layout.joint(space.initial()))
+    z, steps, result = _least_squares(space, layout, z, data, fit_options, max_steps, rtol, atol)
     # Levenberg-Marquardt stops when the loss stops changing, which along a long, flat
     # valley (correlated parameters) can be short of the minimum: Gauss-Newton steps
     # from there, until the step is a small fraction of the standard errors.
     for _ in range(POLISH_STEPS + 1):
-        r, jac_z = (np.asarray(x) for x in _residuals_and_jacobian(space, data, fit_options, z))
+        r, jac_z = _residuals_and_jacobian(space, layout, data, fit_options, z)
+        r, jac_z = np.asarray(r), np.asarray(jac_z)
         step, *_ = np.linalg.lstsq(jac_z, -r, rcond=None)
         variance = float(r @ r) / max(r.size - z.size, 1)
         spread = np.sqrt(variance * np.diag(np.linalg.pinv(jac_z.T @ jac_z)))
@@ -189,11 +257,11 @@ def fit(space: DesignSpace, track: Track, options: SimulationOptions | None = No
         if polished:
             break
         z = z + step
-    weights = np.asarray(data[2])
-    values = np.asarray(space.values(z))
-    width = np.asarray(space.upper - space.lower)
-    slope = width * np.asarray(jax.nn.sigmoid(z) * (1.0 - jax.nn.sigmoid(z)))  # dtheta/dz
-    jac = jac_z / slope  # dr/dtheta
+    z = np.asarray(z)
+    width = upper - lower
+    sigmoid = 1.0 / (1.0 + np.exp(-z))
+    values = lower + width * sigmoid
+    jac = jac_z / (width * sigmoid * (1.0 - sigmoid))  # dr/dtheta
     m, p = jac.shape
     variance = float(r @ r) / max(m - p, 1)
     scaled = jac * width  # columns per bound width
@@ -210,7 +278,7 @@ def fit(space: DesignSpace, track: Track, options: SimulationOptions | None = No
     correlation[np.ix_(finite, finite)] = covariance[np.ix_(finite, finite)] / np.outer(
         std[finite], std[finite]
     )
-    names = tuple(v.name for v in space.variables)
+    names = layout.names([v.name for v in space.variables])
     unidentified = []
     for s_k, v_k in zip(singular, directions, strict=True):
         if not math.isfinite(s_k) or s_k <= 0 or math.sqrt(variance) / s_k > UNIDENTIFIED_WIDTH:
@@ -218,12 +286,14 @@ def fit(space: DesignSpace, track: Track, options: SimulationOptions | None = No
             parts = [f"{v_k[i]:+.2f} {names[i]}" for i in order if abs(v_k[i]) > 0.3]
             unidentified.append(" ".join(parts))
     identifiable = std < UNIDENTIFIED_WIDTH * width
-    scales = np.array([v.scale for v in space.variables])
-    design, throw = space.build(z)
+    scales = layout.joint([v.scale for v in space.variables])
+    z_joint = jnp.asarray(z)
+    flights = [space.build(layout.per_track(z_joint, i)) for i in range(len(tracks))]
+    weights = np.concatenate([np.asarray(w) for _, _, w in data])
     point_residual = r.reshape(-1, 3) / weights
     return FitResult(
         names=names,
-        units=tuple(v.unit for v in space.variables),
+        units=tuple(layout.joint(np.array([v.unit for v in space.variables], dtype=object))),
         values=values / scales,
         std_errors=std / scales,
         correlation=correlation,
@@ -233,10 +303,12 @@ def fit(space: DesignSpace, track: Track, options: SimulationOptions | None = No
         rms_residual_m=float(np.sqrt(np.mean(np.sum(point_residual**2, axis=1)))),
         iterations=int(steps),
         converged=bool(result == optx.RESULTS.successful) and polished,
-        design=design,
-        throw=throw,
+        design=flights[0][0],
+        throw=flights[0][1],
+        throws=tuple(t for _, t in flights),
         residuals_m=point_residual,
-        initial=space.base_values() / scales,
+        track_points=tuple(t.n for t in tracks),
+        initial=layout.joint(space.base_values()) / scales,
     )
 
 

@@ -150,6 +150,45 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
     return out
 
 
+def fit_timing(seeds=(0, 1)):
+    """Wall seconds of `boomerang_jax.fit.fit` (issue 15: under 30 s): 8 free numbers
+    (speed, spin, inclination, elevation, aim, angle of attack, release height, C_l0) of
+    the sport boomerang's 73 deg throw on the averaged model with Pitt-Peters + C_m,
+    fitted to the first 4 s of a synthetic 60 Hz track with 3 cm noise, started off the
+    truth; the first fit includes the compile, the next ones (other seeds, same shapes)
+    reuse it."""
+    from boomerang_jax.fit import fit
+    from boomerang_jax.track import track_from_arrays
+
+    sport = bj.load_design("sport_twoarm")
+    model = bj.SpinAveraged(inflow="pitt-peters", pitching_moment=True)
+    truth = bj.Throw(speed=25.0, spin=2 * np.pi * 10.0, inclination=73 * DEGREE,
+                     release_height=1.5)  # fmt: skip
+    flight = simulate(sport, truth, SimulationOptions(model=model, n_save=4801))
+    start = bj.Throw(speed=24.0, spin=2 * np.pi * 9.5, inclination=71 * DEGREE,
+                     elevation=1 * DEGREE, aim=1 * DEGREE, angle_of_attack=1 * DEGREE,
+                     release_height=1.4)  # fmt: skip
+    variables = (
+        bj.Variable("speed", 15.0, 35.0, "m/s"), bj.Variable("spin", 40.0, 90.0),
+        bj.Variable("inclination", 55.0, 85.0, "deg"), bj.Variable("elevation", -10.0, 20.0, "deg"),
+        bj.Variable("aim", -20.0, 20.0, "deg"), bj.Variable("angle_of_attack", -10.0, 15.0, "deg"),
+        bj.Variable("release_height", 1.0, 2.0, "m"), bj.Variable("cl0", 0.3, 0.8),
+    )  # fmt: skip
+    space = bj.DesignSpace(variables, sport, start)
+    out = {}
+    for i, seed in enumerate(seeds):
+        noisy = bj.synthetic_track(flight, 60.0, 0.03, seed=seed)
+        keep = noisy.times < 4.0
+        track = track_from_arrays(noisy.times[keep], noisy.positions[keep], 0.03)
+        begin = time.perf_counter()
+        result = fit(space, track, SimulationOptions(model=model))
+        key = "fit_8_numbers_first_s" if i == 0 else "fit_8_numbers_warm_s"
+        out[key] = time.perf_counter() - begin
+        out[f"fit_8_numbers_converged_seed_{seed}"] = bool(result.converged)
+        out[f"fit_8_numbers_iterations_seed_{seed}"] = int(result.iterations)
+    return out
+
+
 def kernel_costs(design, throw, evaluations=20000, batch=256):
     """Microseconds per call, inside one compiled loop of ``evaluations`` calls (so no
     dispatch): each model's vector field (single, and per throw in a vmapped batch), and
@@ -251,6 +290,7 @@ def main():
     parser.add_argument(
         "--no-kernels", action="store_true", help="skip the per-call vector field and step costs"
     )
+    parser.add_argument("--no-fit", action="store_true", help="skip the calibration fit's timing")
     args = parser.parse_args()
 
     design = bj.load_design("vassberg_v")
@@ -332,6 +372,8 @@ def main():
 
     if args.mc_sizes:
         results.update(montecarlo_throughput(design, args.mc_sizes, args.mc_chunk))
+    if not args.no_fit:
+        results.update(fit_timing())
     if not args.no_kernels:
         results.update(kernel_costs(design, throw))
         results.update(field_floors(results))
@@ -400,6 +442,10 @@ def main():
         "time_accurate_step_with_vjp_us": "time-accurate Dopri5 step and its VJP",
     }
     rows += [(label, us(r[k])) for k, label in kernels.items() if k in r]
+    if "fit_8_numbers_first_s" in r:
+        first, warm = r["fit_8_numbers_first_s"], r["fit_8_numbers_warm_s"]
+        rows.append(("fit of 8 numbers to a 4 s track (averaged), first / warm",
+                     f"{first:.1f} / {warm:.1f} s"))  # fmt: skip
     if "averaged_field_evaluations" in r:
         for key, name in [("time_accurate", "time-accurate"), ("averaged", "averaged")]:
             rows.append((f"{name}: field evaluations per flight",

@@ -27,7 +27,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
-from boomerang_jax.fit import _residuals, fit, simulation_options  # noqa: E402
+from boomerang_jax.fit import Layout, _residuals, fit, simulation_options  # noqa: E402
 from boomerang_jax.plotting import experiment_output_dir, write_json  # noqa: E402
 from boomerang_jax.track import track_from_arrays  # noqa: E402
 from boomerang_jax.units import DEGREE  # noqa: E402
@@ -76,10 +76,11 @@ def main():
     truth_space = bj.DesignSpace(variables, sport, throw(25.0, 73.0))
     track = track_from_arrays(clean.times[keep], clean.positions[keep], NOISE_M)
     options = simulation_options(track, bj.SimulationOptions(model=MODEL))
-    data = (jnp.asarray(track.times), jnp.asarray(track.positions),
-            jnp.full((track.n, 1), 1 / NOISE_M))  # fmt: skip
+    data = ((jnp.asarray(track.times), jnp.asarray(track.positions),
+             jnp.full((track.n, 1), 1 / NOISE_M)),)  # fmt: skip
+    layout = Layout.of(truth_space, 1)
     z = truth_space.initial()
-    jac_z = np.asarray(jax.jacfwd(lambda x: _residuals(x, truth_space, data, options))(z))
+    jac_z = np.asarray(jax.jacfwd(lambda x: _residuals(x, truth_space, layout, data, options))(z))
     slope = np.asarray((truth_space.upper - truth_space.lower) * jax.nn.sigmoid(z)
                        * (1 - jax.nn.sigmoid(z)))  # fmt: skip
     jac = jac_z / slope

@@ -12,7 +12,7 @@ import pytest
 
 import boomerang_jax as bj
 from boomerang_jax.cli import main
-from boomerang_jax.fit import _residuals, fit, simulation_options
+from boomerang_jax.fit import Layout, _residuals, fit, simulation_options
 from boomerang_jax.track import track_from_arrays
 from boomerang_jax.units import DEGREE
 
@@ -71,18 +71,43 @@ def test_the_fit_recovers_the_throw_and_the_section_within_three_standard_errors
 
 def test_the_forward_mode_jacobian_is_the_finite_difference(space, observed, fitted):
     options = simulation_options(observed, bj.SimulationOptions(model=MODEL))
-    data = (jnp.asarray(observed.times), jnp.asarray(observed.positions),
-            jnp.full((observed.n, 1), 1 / 0.03))  # fmt: skip
+    data = ((jnp.asarray(observed.times), jnp.asarray(observed.positions),
+             jnp.full((observed.n, 1), 1 / 0.03)),)  # fmt: skip
+    layout = Layout.of(space, 1)
     z = space.unconstrained(jnp.asarray([TRUTH["speed"], TRUTH["inclination"] * DEGREE,
                                          TRUTH["cl0"]]))  # fmt: skip
-    residual = jax.jit(lambda x: _residuals(x, space, data, options))
-    jacobian = np.asarray(jax.jit(jax.jacfwd(lambda x: _residuals(x, space, data, options)))(z))
+    function = lambda x: _residuals(x, space, layout, data, options)  # noqa: E731
+    residual = jax.jit(function)
+    jacobian = np.asarray(jax.jit(jax.jacfwd(function))(z))
     h = 1e-4
     for k in range(3):
         e = jnp.zeros(3).at[k].set(h)
         fd = (np.asarray(residual(z + e)) - np.asarray(residual(z - e))) / (2 * h)
         scale = np.abs(fd).max()
         assert np.abs(jacobian[:, k] - fd).max() < 1e-4 * scale, k
+
+
+@pytest.mark.slow
+def test_two_throws_fitted_jointly_share_the_section_and_keep_their_speeds(sport):
+    """One boomerang, two throws (24 and 26 m/s): C_l0 shared, a speed per throw, all
+    recovered within three standard errors from 2 s tracks each."""
+    tracks = []
+    for seed, speed in enumerate((24.0, 26.0)):
+        flight = bj.simulate(sport, _throw(speed, 73.0), bj.SimulationOptions(model=MODEL))
+        track = bj.synthetic_track(flight, 60.0, 0.03, seed=seed)
+        keep = track.times < 2.0
+        tracks.append(track_from_arrays(track.times[keep], track.positions[keep], 0.03))
+    start = eqx.tree_at(lambda d: d.airfoil.cl0, sport, jnp.asarray(0.5))
+    space = bj.DesignSpace(
+        (bj.Variable("cl0", 0.3, 0.8), bj.Variable("speed", 15.0, 35.0, "m/s")),
+        start, _throw(25.0, 73.0),
+    )  # fmt: skip
+    result = fit(space, tracks, bj.SimulationOptions(model=MODEL))
+    assert result.names == ("cl0", "speed@1", "speed@2") and result.converged
+    z = (result.values - np.array([0.546, 24.0, 26.0])) / result.std_errors
+    assert np.all(np.abs(z) < 3.0), z
+    assert result.track_points == (tracks[0].n, tracks[1].n)
+    np.testing.assert_allclose([float(t.speed) for t in result.throws], result.values[1:])
 
 
 @pytest.mark.slow
@@ -143,8 +168,8 @@ def test_boomerang_fit_refuses_bad_requests_in_one_line(tmp_path, capsys):
         assert main(["fit", str(track), flag, value, "--out", str(tmp_path / "o")]) == 2
         err = capsys.readouterr().err
         assert expected in err and err.count("\n") == 1, err
-    assert main(["fit", str(track), str(track), "--free", "speed"]) == 2
-    assert "jointly is not built yet" in capsys.readouterr().err
+    assert main(["fit", str(track), str(tmp_path / "none.csv"), "--free", "speed"]) == 2
+    assert "none.csv" in capsys.readouterr().err
     early = tmp_path / "early.csv"
     early.write_text("t,x,y,z\n" + "".join(f"{0.1 * k - 0.2},{k},0,1\n" for k in range(8)))
     assert main(["fit", str(early), "--free", "speed", "--out", str(tmp_path / "o")]) == 2
