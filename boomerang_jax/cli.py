@@ -374,7 +374,7 @@ def _free_space(args, design, throw):
     """The `DesignSpace` of ``--free`` (``name`` or ``name=LOW:HIGH`` in the variable's
     default unit: deg for angles, SI otherwise) about the design and the throw."""
     from .fit import default_variable
-    from .parameters import DesignSpace, Variable, _get
+    from .parameters import VARIABLES, DesignSpace, Variable, _get
     from .validation import DesignError
 
     variables = []
@@ -385,7 +385,7 @@ def _free_space(args, design, throw):
                 low, high = (float(x) for x in bounds.split(":"))
             except ValueError:
                 raise DesignError(f"--free {item!r}: bounds are LOW:HIGH, two numbers") from None
-            unit = "deg" if name.split("[")[0] in _ANGLE_VARIABLES else None
+            unit = "deg" if VARIABLES.get(name.split("[")[0]) == "angle" else None
             variables.append(Variable(name, low, high, unit))
         else:
             probe = Variable(name, -1e300, 1e300)  # only to read the base value
@@ -393,10 +393,6 @@ def _free_space(args, design, throw):
     if not variables:
         raise DesignError("--free: name at least one number, e.g. --free speed,inclination")
     return DesignSpace(tuple(variables), design, throw)
-
-
-_ANGLE_VARIABLES = ("inclination", "elevation", "aim", "angle_of_attack", "sweep", "arm_angle",
-                    "twist", "dihedral")  # fmt: skip
 
 
 def _fit(args) -> int:
