@@ -1,7 +1,9 @@
 """The ``boomerang`` command line.
 
 ``boomerang theory``: a design's mass properties and the paper's Sec. VII-VIII numbers.
-``boomerang simulate``: one flight, with any flight model (``--model``).
+``boomerang simulate``: one flight, with any flight model (``--model``); optionally its
+synthetic track (``--track-csv``).
+``boomerang fit``: design and release numbers fitted to a track (`boomerang_jax.fit`).
 ``boomerang optimize``: a design study (`boomerang_jax.studies`).
 ``boomerang montecarlo``: catch probability over scattered throws.
 Bad input prints one line naming the field and the allowed range, and exits with 2.
@@ -284,17 +286,40 @@ def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
     ]
 
 
+def _check_track_arguments(args) -> None:
+    """The synthetic-track options, and that its file can be written, before the flight."""
+    from pathlib import Path
+
+    from .validation import DesignError
+
+    if not args.track_rate_hz > 0:
+        raise DesignError(f"--track-rate-hz = {args.track_rate_hz:g}; must be > 0")
+    if not args.track_noise_m >= 0:
+        raise DesignError(f"--track-noise-m = {args.track_noise_m:g}; must be >= 0 (m)")
+    path = Path(args.track_csv)
+    if path.is_dir() or not path.parent.is_dir():
+        where = "is a directory" if path.is_dir() else "is in a folder that does not exist"
+        raise DesignError(f"--track-csv {args.track_csv}: {where}; give a file path")
+
+
 def _simulate(args) -> int:
     from .design_io import load_design
     from .options import SimulationOptions
     from .trajectory import simulate
 
+    if args.track_csv is not None:
+        _check_track_arguments(args)
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     options = SimulationOptions(
         model=_model_from_args(args), rtol=args.rtol, atol=args.rtol, t_max=args.t_max
     )
     flight = simulate(design, throw, options)
+    if args.track_csv is not None:
+        from .track import synthetic_track, write_track_csv
+
+        track = synthetic_track(flight, args.track_rate_hz, args.track_noise_m, args.seed)
+        write_track_csv(track, args.track_csv)
     warnings = _flight_warnings(flight, options)
     result = _flight_record(design, throw, options, flight, warnings)
     if args.plot:
@@ -302,6 +327,9 @@ def _simulate(args) -> int:
 
         plot_flight({args.model: flight}, args.plot, design=design, throw=throw)
         result["plot"] = str(args.plot)
+    if args.track_csv is not None:
+        result["track_csv"] = str(args.track_csv)
+        result["track_points"] = track.n
     if args.json:
         print(jsonio.dumps(result, indent=2))
     else:
@@ -311,6 +339,8 @@ def _simulate(args) -> int:
             print(f"{k:<{width}}  {v}")
         if args.plot:
             print(f"{'plot':<{width}}  {args.plot}")
+        if args.track_csv is not None:
+            print(f"{'track':<{width}}  {args.track_csv} ({track.n} points)")
         for warning in warnings:
             print(f"boomerang simulate: warning: {warning}", file=sys.stderr)
     # A flight that did not land or get caught (airborne at t_max, a failed solve, spin
@@ -338,6 +368,95 @@ def _optimize(args) -> int:
     for line in studies.report(summary):
         print(line)
     return 0
+
+
+def _free_space(args, design, throw):
+    """The `DesignSpace` of ``--free`` (``name`` or ``name=LOW:HIGH`` in the variable's
+    default unit: deg for angles, SI otherwise) about the design and the throw."""
+    from .fit import default_variable
+    from .parameters import VARIABLES, DesignSpace, Variable, _get
+    from .validation import DesignError
+
+    variables = []
+    for item in filter(None, (part.strip() for part in args.free.split(","))):
+        name, _, bounds = item.partition("=")
+        if bounds:
+            try:
+                low, high = (float(x) for x in bounds.split(":"))
+            except ValueError:
+                raise DesignError(f"--free {item!r}: bounds are LOW:HIGH, two numbers") from None
+            unit = "deg" if VARIABLES.get(name.split("[")[0]) == "angle" else None
+            variables.append(Variable(name, low, high, unit))
+        else:
+            probe = Variable(name, -1e300, 1e300)  # only to read the base value
+            variables.append(default_variable(name, float(_get(design, throw, None, probe))))
+    if not variables:
+        raise DesignError("--free: name at least one number, e.g. --free speed,inclination")
+    return DesignSpace(tuple(variables), design, throw)
+
+
+def _fit(args) -> int:
+    from pathlib import Path
+
+    from . import jsonio
+    from .design_io import load_design, save_design
+    from .fit import fit
+    from .options import SimulationOptions
+    from .track import load_track
+    from .validation import DesignError
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise DesignError(f"--out {args.out}: is a file; give a folder")
+    tracks = [load_track(path) for path in args.tracks]
+    design = load_design(args.design, args.coefficient_set)
+    throw = _throw_from_args(args, design)
+    space = _free_space(args, design, throw)
+    options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol)
+    sources = ", ".join(t.source for t in tracks)
+    if not args.quiet:
+        free = ", ".join(space.names)
+        points = sum(t.n for t in tracks)
+        shared = " (design numbers shared, release numbers per track)" if len(tracks) > 1 else ""
+        print(f"boomerang fit: {points} points of {sources}, free {free}{shared} ({args.model});"
+              " compiling and fitting...", file=sys.stderr, flush=True)  # fmt: skip
+    result = fit(space, tracks, options)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {"tracks": [str(p) for p in args.tracks], "points": [t.n for t in tracks],
+              "model": args.model, **result.as_dict()}  # fmt: skip
+    (out / "fit.json").write_text(jsonio.dumps(record, indent=2))
+    save_design(result.design, out / "fitted.toml",
+                description=f"fitted to {sources} by boomerang fit",
+                source=f"boomerang fit of {args.design}")  # fmt: skip
+    from .plotting import plot_fit
+
+    figures = []
+    for k, track in enumerate(tracks):
+        name = "fit.png" if len(tracks) == 1 else f"fit_{k + 1}.png"
+        figures.append(out / name)
+        plot_fit(track, result.track_residuals(k), figures[-1],
+                 title=f"{design.name}: {args.model} model fitted to {track.source} "
+                 f"(free {', '.join(space.names)}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
+    if args.json:
+        print(jsonio.dumps(record, indent=2))
+    else:
+        for name, value, error, unit, ok in zip(
+            result.names,
+            result.values,
+            result.std_errors,
+            result.units,
+            result.identifiable,
+            strict=True,
+        ):
+            flag = "" if ok else "  (not identifiable from this track)"
+            print(f"{name:<18} {value:12.6g} +- {error:.3g} {unit}{flag}")
+        print(f"rms residual {result.rms_residual_m:.4f} m; {result.iterations} iterations; "
+              f"{'converged' if result.converged else 'NOT converged'}")  # fmt: skip
+        for combination in result.unidentified:
+            print(f"the track cannot determine: {combination}")
+        written = [out / "fit.json", out / "fitted.toml", *figures]
+        print(f"written: {', '.join(str(p) for p in written)}")
+    return 0 if result.converged else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -398,7 +517,42 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
     sim.add_argument("--plot", default=None, help="write a PNG of the flight here")
+    sim.add_argument(
+        "--track-csv", default=None,
+        help="write the flight as a synthetic track (CSV: t [s], x, y, z, sigma [m])",
+    )  # fmt: skip
+    sim.add_argument(
+        "--track-rate-hz", type=float, default=60.0, help="synthetic track frame rate (Hz)"
+    )
+    sim.add_argument(
+        "--track-noise-m", type=float, default=0.03,
+        help="synthetic track noise, standard deviation per coordinate (m)",
+    )  # fmt: skip
+    sim.add_argument("--seed", type=int, default=0, help="synthetic track noise seed")
     sim.set_defaults(run=_simulate)
+
+    fitting = commands.add_parser(
+        "fit",
+        allow_abbrev=False,
+        help="fit design and release numbers to an observed track (least squares)",
+    )
+    fitting.add_argument(
+        "tracks", nargs="+",
+        help="track files (CSV or JSON: t, x, y, z, sigma); several: one boomerang's throws, "
+        "the design numbers shared and the release numbers fitted per track",
+    )  # fmt: skip
+    _add_throw_arguments(fitting)
+    add_model_arguments(fitting, "averaged")
+    fitting.add_argument(
+        "--free", required=True,
+        help="numbers to fit, comma-separated: name or name=LOW:HIGH (deg for angles, SI "
+        "otherwise), e.g. speed,inclination,cl0",
+    )  # fmt: skip
+    fitting.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
+    fitting.add_argument("--out", default="out/fit", help="output folder")
+    fitting.add_argument("--json", action="store_true", help="print fit.json to stdout")
+    fitting.add_argument("--quiet", action="store_true", help="no progress line")
+    fitting.set_defaults(run=_fit)
 
     optimize = commands.add_parser(
         "optimize",
