@@ -1,5 +1,7 @@
 """Shared fixtures. x64 everywhere: the closed-form checks go to 1e-6 and beyond."""
 
+import gc
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -9,6 +11,17 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_code():
+    """Drop JAX's compiled executables after each test module. Each one keeps a few
+    memory mappings until it is freed, and a worker that runs the whole suite would pass
+    Linux's default limit of 65530 mappings per process (``vm.max_map_count``): XLA's
+    next compile then aborts the process."""
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture(scope="session")
