@@ -372,12 +372,13 @@ def _optimize(args) -> int:
 
 def _free_space(args, design, throw):
     """The `DesignSpace` of ``--free`` (``name`` or ``name=LOW:HIGH`` in the variable's
-    default unit: deg for angles, SI otherwise) about the design and the throw."""
+    default unit: deg for angles, SI otherwise) about the design and the throw, and the
+    alignment numbers among them (`boomerang_jax.fit.fit`'s ``alignment``)."""
     from .fit import default_variable
-    from .parameters import VARIABLES, DesignSpace, Variable, _get
+    from .parameters import ALIGNMENT_NUMBERS, VARIABLES, DesignSpace, Variable, _get
     from .validation import DesignError
 
-    variables = []
+    variables, alignment = [], []
     for item in filter(None, (part.strip() for part in args.free.split(","))):
         name, _, bounds = item.partition("=")
         if bounds:
@@ -386,13 +387,18 @@ def _free_space(args, design, throw):
             except ValueError:
                 raise DesignError(f"--free {item!r}: bounds are LOW:HIGH, two numbers") from None
             unit = "deg" if VARIABLES.get(name.split("[")[0]) == "angle" else None
-            variables.append(Variable(name, low, high, unit))
+            variable = Variable(name, low, high, unit)
+        elif name in ALIGNMENT_NUMBERS:
+            variable = default_variable(name, 0.0)
         else:
             probe = Variable(name, -1e300, 1e300)  # only to read the base value
-            variables.append(default_variable(name, float(_get(design, throw, None, probe))))
+            variable = default_variable(name, float(_get(design, throw, None, probe)))
+        (alignment if name in ALIGNMENT_NUMBERS else variables).append(variable)
     if not variables:
-        raise DesignError("--free: name at least one number, e.g. --free speed,inclination")
-    return DesignSpace(tuple(variables), design, throw)
+        raise DesignError(
+            "--free: name at least one design or release number, e.g. --free speed,inclination"
+        )
+    return DesignSpace(tuple(variables), design, throw), tuple(alignment)
 
 
 def _fit(args) -> int:
@@ -411,16 +417,17 @@ def _fit(args) -> int:
     tracks = [load_track(path) for path in args.tracks]
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
-    space = _free_space(args, design, throw)
+    space, alignment = _free_space(args, design, throw)
     options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol)
     sources = ", ".join(t.source for t in tracks)
     if not args.quiet:
-        free = ", ".join(space.names)
+        free = ", ".join(space.names + tuple(v.name for v in alignment))
         points = sum(t.n for t in tracks)
         shared = " (design numbers shared, release numbers per track)" if len(tracks) > 1 else ""
         print(f"boomerang fit: {points} points of {sources}, free {free}{shared} ({args.model});"
               " compiling and fitting...", file=sys.stderr, flush=True)  # fmt: skip
-    result = fit(space, tracks, options)
+    result = fit(space, tracks, options, alignment=alignment, loss=args.loss,
+                 starts=args.starts, seed=args.seed, progress=not args.quiet)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     record = {"tracks": [str(p) for p in args.tracks], "points": [t.n for t in tracks],
               "model": args.model, **result.as_dict()}  # fmt: skip
@@ -434,9 +441,10 @@ def _fit(args) -> int:
     for k, track in enumerate(tracks):
         name = "fit.png" if len(tracks) == 1 else f"fit_{k + 1}.png"
         figures.append(out / name)
+        free = ", ".join(result.names)
         plot_fit(track, result.track_residuals(k), figures[-1],
                  title=f"{design.name}: {args.model} model fitted to {track.source} "
-                 f"(free {', '.join(space.names)}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
+                 f"(free {free}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
     if args.json:
         print(jsonio.dumps(record, indent=2))
     else:
@@ -454,6 +462,8 @@ def _fit(args) -> int:
               f"{'converged' if result.converged else 'NOT converged'}")  # fmt: skip
         for combination in result.unidentified:
             print(f"the track cannot determine: {combination}")
+        for name in result.at_bounds:
+            print(f"{name} ended at a bound of its range: widen it (--free {name}=LOW:HIGH)")
         written = [out / "fit.json", out / "fitted.toml", *figures]
         print(f"written: {', '.join(str(p) for p in written)}")
     return 0 if result.converged else 1
@@ -546,8 +556,21 @@ def build_parser() -> argparse.ArgumentParser:
     fitting.add_argument(
         "--free", required=True,
         help="numbers to fit, comma-separated: name or name=LOW:HIGH (deg for angles, SI "
-        "otherwise), e.g. speed,inclination,cl0",
+        "otherwise), e.g. speed,inclination,cl0; wind_x, wind_y (m/s) for the wind; "
+        "track_heading, track_x, track_y, track_z to place the track's frame (a camera's) "
+        "in the thrower's",
     )  # fmt: skip
+    fitting.add_argument(
+        "--loss", choices=("squared", "huber", "cauchy"), default="squared",
+        help="squared (least squares, default), or huber or cauchy for tracks with outliers "
+        "(the track must give sigma)",
+    )  # fmt: skip
+    fitting.add_argument(
+        "--starts", type=int, default=0, metavar="N",
+        help="multi-start: screen N random starts inside the bounds and fit the best 3 "
+        "(default 0: one fit from the given throw)",
+    )  # fmt: skip
+    fitting.add_argument("--seed", type=int, default=0, help="multi-start screen seed")
     fitting.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
     fitting.add_argument("--out", default="out/fit", help="output folder")
     fitting.add_argument("--json", action="store_true", help="print fit.json to stdout")

@@ -17,6 +17,12 @@ vector ``z`` of the space (the sigmoid map keeps every value inside its bounds),
 Jacobian by forward mode through the solve (``SimulationOptions(adjoint="forward")``:
 a few parameters against hundreds of residuals).
 
+Options (`fit`): the track's frame placed in the thrower's by fitted alignment numbers
+(a heading about z and an offset: a camera's frame is never exactly the thrower's); a
+robust loss (Huber or Cauchy) for tracking outliers; a multi-start from a seeded screen
+(release-state fits have local minima); several tracks fitted jointly, with the design
+numbers shared and the release numbers per track.
+
 What comes out (`FitResult`), at the optimum ``theta*`` with ``J = dr/dtheta``:
 
 - the Gauss-Newton covariance ``C = s^2 (J^T J)^-1``, scaled by the residual variance
@@ -40,7 +46,7 @@ import optimistix as optx
 
 from .extrema import hermite_positions
 from .options import SimulationOptions
-from .parameters import DesignSpace
+from .parameters import ALIGNMENT_NUMBERS, THROW_NUMBERS, WIND_NUMBERS, DesignSpace, Variable
 from .track import Track
 from .trajectory import simulate
 from .validation import DesignError
@@ -51,6 +57,18 @@ POLISH_STEPS = 5  # Gauss-Newton steps after Levenberg-Marquardt, at most
 POLISH_TOLERANCE = 0.01  # ... until every step is under this share of its standard error
 SINGULAR_FLOOR = 1e-12  # singular values below this share of the largest: a blind direction
 TAIL_S = 0.5  # simulated past the track's last time (s)
+#: Robust losses' tuning constants (in sigmas), each 95% asymptotically efficient at the
+#: normal distribution: P. W. Holland and R. E. Welsch, "Robust regression using
+#: iteratively reweighted least-squares", Commun. Statist. A6 (1977) 813-827.
+ROBUST_SCALE = {"huber": 1.345, "cauchy": 2.385}
+LOSSES = ("squared", "huber", "cauchy")
+SCREEN_KEPT = 3  # multi-start: the best screened starts that get a full fit
+Z_LIMIT = 30.0  # the unconstrained vector is kept inside +-Z_LIMIT (1e-13 from the bounds)
+AT_BOUND = 1e-6  # a fitted number within this share of its width of a bound is at it
+
+
+class FitError(DesignError):
+    """A fit that cannot go on (one line: what, where, what to try)."""
 
 
 def simulation_options(tracks, options: SimulationOptions) -> SimulationOptions:
@@ -67,23 +85,27 @@ def simulation_options(tracks, options: SimulationOptions) -> SimulationOptions:
 
 class Layout(eqx.Module):
     """How the fitted vector is laid out over several tracks: the design numbers (the
-    variables at ``shared``) once, then each track's own copy of the release numbers (at
-    ``own``); with one track, the variables in their own order."""
+    space's variables at ``shared``) once, then each track's own copy of the release
+    numbers (at ``own``), then each track's alignment numbers (``n_align`` of them);
+    with one track, the space's variables in their own order, then the alignment."""
 
     shared: tuple[int, ...] = eqx.field(static=True)
     own: tuple[int, ...] = eqx.field(static=True)
     n_tracks: int = eqx.field(static=True)
+    n_align: int = eqx.field(static=True, default=0)
 
     @classmethod
-    def of(cls, space: DesignSpace, n_tracks: int) -> "Layout":
-        from .parameters import THROW_NUMBERS
-
+    def of(cls, space: DesignSpace, n_tracks: int, n_align: int = 0) -> "Layout":
         p = len(space.variables)
         if n_tracks == 1:
-            return cls(tuple(range(p)), (), 1)
-        release = set(THROW_NUMBERS) | {"chi"}
+            return cls(tuple(range(p)), (), 1, n_align)
+        release = set(THROW_NUMBERS) | set(WIND_NUMBERS) | {"chi"}
         own = tuple(i for i, v in enumerate(space.variables) if v.base_name in release)
-        return cls(tuple(i for i in range(p) if i not in own), own, n_tracks)
+        return cls(tuple(i for i in range(p) if i not in own), own, n_tracks, n_align)
+
+    @property
+    def size(self) -> int:
+        return len(self.shared) + (len(self.own) + self.n_align) * self.n_tracks
 
     def per_track(self, z, i: int):
         """The space's vector for track ``i`` from the fitted vector ``z``."""
@@ -95,15 +117,109 @@ class Layout(eqx.Module):
             full = full.at[jnp.asarray(self.own, dtype=int)].set(mine)
         return full
 
-    def joint(self, per_variable) -> np.ndarray:
-        """A per-variable array laid out as the fitted vector."""
-        a = np.asarray(per_variable)
-        return np.concatenate([a[list(self.shared)], np.tile(a[list(self.own)], self.n_tracks)])
+    def alignment(self, z, i: int):
+        """Track ``i``'s alignment numbers from the fitted vector ``z``."""
+        begin = len(self.shared) + len(self.own) * self.n_tracks + i * self.n_align
+        return z[begin : begin + self.n_align]
 
-    def names(self, names) -> tuple[str, ...]:
-        """The fitted vector's names: a release number of track ``k`` as ``name@k``."""
+    def joint(self, per_variable, per_alignment=()) -> np.ndarray:
+        """Per-variable and per-alignment-number arrays laid out as the fitted vector."""
+        a, b = np.asarray(per_variable), np.asarray(per_alignment)
+        parts = [a[list(self.shared)], np.tile(a[list(self.own)], self.n_tracks)]
+        return np.concatenate([*parts, np.tile(b, self.n_tracks)])
+
+    def names(self, names, alignment_names=()) -> tuple[str, ...]:
+        """The fitted vector's names: a per-track number of track ``k`` as ``name@k``
+        (with several tracks)."""
         own = [f"{names[i]}@{k + 1}" for k in range(self.n_tracks) for i in self.own]
-        return tuple([names[i] for i in self.shared] + own)
+        if self.n_tracks == 1:
+            return tuple([names[i] for i in self.shared] + list(alignment_names))
+        align = [f"{n}@{k + 1}" for k in range(self.n_tracks) for n in alignment_names]
+        return tuple([names[i] for i in self.shared] + own + align)
+
+
+def robust_residuals(r, loss: str):
+    """Residuals ``r`` (in units of their sigma) rescaled so that their squares sum to
+    ``2 rho(r)`` (the square-root trick that lets a least-squares solver minimise a
+    robust loss): Huber ``rho = r^2 / 2`` for ``|r| <= k``, ``k |r| - k^2 / 2`` beyond;
+    Cauchy ``rho = (k^2 / 2) log(1 + (r / k)^2)``; ``k`` from `ROBUST_SCALE`."""
+    if loss == "squared":
+        return r
+    k = ROBUST_SCALE[loss]
+    size = jnp.abs(r)
+    if loss == "huber":
+        outside = size > k
+        safe = jnp.where(outside, size, 2 * k)
+        return r * jnp.where(outside, jnp.sqrt(2 * k * safe - k**2) / safe, 1.0)
+    u2 = (r / k) ** 2
+    small = u2 < 1e-8
+    safe = jnp.where(small, 1.0, u2)
+    return r * jnp.where(small, 1.0 - u2 / 4, jnp.sqrt(jnp.log1p(safe) / safe))
+
+
+def to_track_frame(positions, names, values):
+    """Positions (m, thrower's frame) in a track's frame: turned by ``track_heading``
+    (rad) about z, then shifted by ``(track_x, track_y, track_z)`` (m); ``names`` and
+    ``values`` the alignment numbers given (the others zero)."""
+    by_name = dict(zip(names, values, strict=True))
+    heading = by_name.get("track_heading", 0.0)
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    x, y, z = positions[:, 0], positions[:, 1], positions[:, 2]
+    offset = [by_name.get(f"track_{axis}", 0.0) for axis in "xyz"]
+    return jnp.stack([c * x - s * y + offset[0], s * x + c * y + offset[1], z + offset[2]], 1)
+
+
+class FitProblem(eqx.Module):
+    """A fit's residual function (module docstring): the space and the alignment
+    numbers' variables, the `Layout`, per track its times, positions and weights, the
+    fitting options (`simulation_options`) and the loss."""
+
+    space: DesignSpace
+    alignment: tuple[Variable, ...] = eqx.field(static=True)
+    layout: Layout
+    data: tuple
+    options: SimulationOptions
+    loss: str = eqx.field(static=True)
+
+    @classmethod
+    def of(cls, space: DesignSpace, tracks, options: SimulationOptions,
+           alignment=(), loss: str = "squared") -> "FitProblem":  # fmt: skip
+        tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
+        data = tuple(
+            (jnp.asarray(t.times), jnp.asarray(t.positions), jnp.asarray(_weights(t))[:, None])
+            for t in tracks
+        )
+        layout = Layout.of(space, len(tracks), len(alignment))
+        return cls(space, tuple(alignment), layout, data, simulation_options(tracks, options),
+                   loss)  # fmt: skip
+
+    @property
+    def lower(self) -> np.ndarray:
+        return self.layout.joint(self.space.lower, [v.lower for v in self.alignment])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self.layout.joint(self.space.upper, [v.upper for v in self.alignment])
+
+    def residuals(self, z):
+        """The weighted (and, for a robust loss, rescaled) residuals at ``z``."""
+        names = [v.base_name for v in self.alignment]
+        low = jnp.asarray([v.lower for v in self.alignment])
+        high = jnp.asarray([v.upper for v in self.alignment])
+        out = []
+        for i, (times, observed, weights) in enumerate(self.data):
+            design, throw = self.space.build(self.layout.per_track(z, i))
+            p, _ = model_positions(design, throw, self.options, times)
+            if self.alignment:
+                values = low + (high - low) * jax.nn.sigmoid(self.layout.alignment(z, i))
+                p = to_track_frame(p, names, values)
+            out.append(((p - observed) * weights).reshape(-1))
+        return robust_residuals(jnp.concatenate(out), self.loss)
+
+    def flights(self, z) -> list:
+        """Each track's ``(design, throw)`` at ``z``."""
+        z = jnp.asarray(z)
+        return [self.space.build(self.layout.per_track(z, i)) for i in range(len(self.data))]
 
 
 def model_positions(design, throw, options: SimulationOptions, times):
@@ -126,9 +242,10 @@ class FitResult(eqx.Module):
     unit, keyed by name; the correlation matrix (in `names` order); the weighted
     Jacobian's singular values (columns in bound widths) and the directions the track
     cannot determine; RMS position residual (m); iterations and whether the solver
-    converged; the fitted design and the first track's throw (``throws``: every track's);
-    the residuals per point (m, ``(n, 3)``, the tracks one after the other, their sizes
-    in ``track_points``)."""
+    converged (false also where a number ends at a bound: ``at_bounds`` names them);
+    the fitted design and the first track's throw (``throws``: every track's); the
+    residuals per point (m, ``(n, 3)``, the tracks one after the other, their sizes in
+    ``track_points``); the start's values (``initial``) and the ``loss``."""
 
     names: tuple[str, ...] = eqx.field(static=True)
     units: tuple[str, ...] = eqx.field(static=True)
@@ -147,6 +264,8 @@ class FitResult(eqx.Module):
     residuals_m: np.ndarray
     track_points: tuple[int, ...] = eqx.field(static=True)
     initial: np.ndarray = None
+    loss: str = eqx.field(static=True, default="squared")
+    at_bounds: tuple[str, ...] = eqx.field(static=True, default=())
 
     def track_residuals(self, k: int) -> np.ndarray:
         """The residuals (m, ``(n, 3)``) of track ``k`` (0-based)."""
@@ -170,6 +289,8 @@ class FitResult(eqx.Module):
             "converged": bool(self.converged),
             "identifiable": dict(zip(self.names, map(bool, self.identifiable), strict=True)),
             "unidentified_combinations": list(self.unidentified),
+            "loss": self.loss,
+            "at_bounds": list(self.at_bounds),
         }
 
 
@@ -177,23 +298,11 @@ def _weights(track: Track) -> np.ndarray:
     return 1.0 / track.sigma if track.has_sigma else np.ones(track.n)
 
 
-def _residuals(z, space, layout, data, options):
-    """The weighted residuals (module docstring) of every track at the fitted vector
-    ``z``; ``data`` per track its times, positions and weights."""
-    out = []
-    for i, (times, observed, weights) in enumerate(data):
-        design, throw = space.build(layout.per_track(z, i))
-        p, _ = model_positions(design, throw, options, times)
-        out.append(((p - observed) * weights).reshape(-1))
-    return jnp.concatenate(out)
-
-
 @eqx.filter_jit
-def _least_squares(space, layout, z0, data, options, max_steps, rtol, atol):
-    """Levenberg-Marquardt from ``z0`` (compiled once per space, track shapes and
-    options)."""
+def _least_squares(problem: FitProblem, z0, max_steps, rtol, atol):
+    """Levenberg-Marquardt from ``z0`` (compiled once per problem's structure)."""
     solution = optx.least_squares(
-        lambda z, _: _residuals(z, space, layout, data, options),
+        lambda z, _: problem.residuals(z),
         optx.LevenbergMarquardt(rtol=rtol, atol=atol),
         z0,
         max_steps=max_steps,
@@ -204,63 +313,168 @@ def _least_squares(space, layout, z0, data, options, max_steps, rtol, atol):
 
 
 @eqx.filter_jit
-def _residuals_and_jacobian(space, layout, data, options, z):
-    residual = lambda x: _residuals(x, space, layout, data, options)  # noqa: E731
-    return residual(z), jax.jacfwd(residual)(z)
+def _cost(problem: FitProblem, z):
+    r = problem.residuals(z)
+    return 0.5 * jnp.sum(r**2)
 
 
-def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None,
-        max_steps: int = 60, rtol: float = 1e-8, atol: float = 1e-8) -> FitResult:  # fmt: skip
+@eqx.filter_jit
+def _residuals_and_jacobian(problem: FitProblem, z):
+    return problem.residuals(z), jax.jacfwd(problem.residuals)(z)
+
+
+def _logit(fraction):
+    return np.log(fraction) - np.log1p(-fraction)
+
+
+def _check_alignment(alignment) -> tuple[Variable, ...]:
+    alignment = tuple(alignment)
+    names = [v.name for v in alignment]
+    for v in alignment:
+        if v.name not in ALIGNMENT_NUMBERS:
+            raise DesignError(
+                f"alignment number {v.name!r}; allowed: {', '.join(ALIGNMENT_NUMBERS)}"
+            )
+        if not v.lower < 0.0 < v.upper:
+            s = v.scale
+            raise DesignError(
+                f"alignment number {v.name} in ({v.lower / s:g}, {v.upper / s:g}) {v.unit}: "
+                "the bounds must hold 0, the start (the track in the thrower's frame)"
+            )
+    if len(set(names)) != len(names):
+        raise DesignError(f"alignment numbers repeat: {names}")
+    return alignment
+
+
+def _start(problem: FitProblem, throws) -> np.ndarray:
+    """The fitted vector at the space's base design, each track's starting throw (the
+    space's throw where ``throws`` is None) and the track in the thrower's frame."""
+    space, layout = problem.space, problem.layout
+    per_track = [space.initial()] * layout.n_tracks
+    if throws is not None:
+        per_track = [
+            DesignSpace(space.variables, space.design, t, space.section).initial() for t in throws
+        ]
+    align = [_logit(-v.lower / (v.upper - v.lower)) for v in problem.alignment]
+    shared = np.asarray(per_track[0])[list(layout.shared)]
+    own = [np.asarray(z)[list(layout.own)] for z in per_track]
+    return np.concatenate([shared, *own, np.tile(np.asarray(align), layout.n_tracks)])
+
+
+def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
+        alignment=(), loss: str = "squared", throws=None, starts: int = 0, seed: int = 0,
+        max_steps: int = 60, rtol: float = 1e-8, atol: float = 1e-8,
+        progress: bool = False) -> FitResult:  # fmt: skip
     """Fit ``space``'s free numbers to ``tracks`` (a `Track` or several; module
     docstring), starting from the space's base design and throw; ``options`` the flight
     model and solver settings (default: the averaged model).
 
-    With several tracks (one boomerang, several throws) the design numbers are shared
-    and each track has its own copy of the release numbers (`Layout`), all started from
-    the space's base throw."""
+    - Several tracks (one boomerang, several throws): the design numbers are shared and
+      each track has its own copy of the release numbers (`Layout`), started from
+      ``throws`` (one `boomerang_jax.Throw` per track) or the space's base throw.
+    - ``alignment``: `boomerang_jax.Variable` objects named in
+      `boomerang_jax.parameters.ALIGNMENT_NUMBERS`, fitted per track: the track's frame
+      is the thrower's turned by ``track_heading`` about z and shifted by ``track_x``,
+      ``track_y``, ``track_z`` (`to_track_frame`); their bounds must hold 0, the start.
+    - ``loss``: ``"squared"`` (least squares), or ``"huber"`` or ``"cauchy"`` for
+      tracks with outliers (`robust_residuals`; the tracks must give ``sigma``, the
+      losses' scale). The standard errors then come from the rescaled residuals'
+      Gauss-Newton covariance, an approximation.
+    - ``starts``: multi-start. The cost is evaluated at ``starts`` points drawn
+      uniformly over the bounds (NumPy, ``seed``) and at the start above, and the
+      `SCREEN_KEPT` lowest are each fitted; the lowest fit is kept.
+    - ``progress``: one line per stage on stderr."""
+    import sys
+
     options = SimulationOptions(model="averaged") if options is None else options
     tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
     if not tracks:
         raise DesignError("no track to fit")
-    layout = Layout.of(space, len(tracks))
-    n_free = len(layout.shared) + len(layout.own) * len(tracks)
+    if loss not in LOSSES:
+        raise DesignError(f"loss = {loss!r}; allowed: {', '.join(LOSSES)}")
+    if not (isinstance(starts, int) and starts >= 0):
+        raise DesignError(f"starts = {starts!r}; allowed: an integer >= 0")
+    alignment = _check_alignment(alignment)
     for track in tracks:
         if track.times[0] < 0:
             raise DesignError(
                 f"{track.source}: t = {track.times[0]:g} s; a track's times are from the "
                 "release (t >= 0)"
             )
-    n_points = sum(t.n for t in tracks)
+        if loss != "squared" and not track.has_sigma:
+            raise DesignError(
+                f"{track.source}: no sigma column; the {loss} loss measures residuals in "
+                "sigmas: give the track's sigma (m) or use the squared loss"
+            )
+    if throws is not None and len(throws) != len(tracks):
+        raise DesignError(f"{len(throws)} starting throws for {len(tracks)} tracks")
+    problem = FitProblem.of(space, tracks, options, alignment, loss)
+    n_free, n_points = problem.layout.size, sum(t.n for t in tracks)
     if 3 * n_points <= n_free:
         raise DesignError(
             f"{', '.join(t.source for t in tracks)}: {n_points} points give {3 * n_points} "
             f"residuals for {n_free} free numbers; the fit needs more"
         )
-    fit_options = simulation_options(tracks, options)
-    data = tuple(
-        (jnp.asarray(t.times), jnp.asarray(t.positions), jnp.asarray(_weights(t))[:, None])
-        for t in tracks
-    )
-    lower, upper = layout.joint(space.lower), layout.joint(space.upper)
-    z = jnp.asarray(layout.joint(space.initial()))
-    z, steps, result = _least_squares(space, layout, z, data, fit_options, max_steps, rtol, atol)
+
+    def say(message):
+        if progress:
+            print(f"boomerang fit: {message}", file=sys.stderr, flush=True)
+
+    z_start = _start(problem, throws)
+    candidates = [z_start]
+    if starts:
+        draws = np.random.default_rng(seed).uniform(size=(starts, n_free))
+        candidates += list(_logit(np.clip(draws, 1e-3, 1 - 1e-3)))
+        costs = np.array([float(_cost(problem, jnp.asarray(z))) for z in candidates])
+        costs = np.where(np.isfinite(costs), costs, np.inf)
+        order = np.argsort(costs)[:SCREEN_KEPT]
+        say(f"screened {len(candidates)} starts (seed {seed}); fitting the best "
+            f"{len(order)}, costs {', '.join(f'{costs[k]:.4g}' for k in order)}")  # fmt: skip
+        candidates = [candidates[k] for k in order]
+    best = None
+    for k, z0 in enumerate(candidates):
+        z, steps, result = _least_squares(problem, jnp.asarray(z0), max_steps, rtol, atol)
+        z = np.clip(np.asarray(z), -Z_LIMIT, Z_LIMIT)
+        cost = float(_cost(problem, jnp.asarray(z)))
+        cost = cost if math.isfinite(cost) else math.inf
+        say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {int(steps)} steps")
+        if best is None or cost < best[0]:
+            best = (cost, z, steps, result)
+    _, z, steps, result = best
     # Levenberg-Marquardt stops when the loss stops changing, which along a long, flat
     # valley (correlated parameters) can be short of the minimum: Gauss-Newton steps
     # from there, until the step is a small fraction of the standard errors.
+    last = None  # the last point with finite residuals and Jacobian
+    polished = False
     for _ in range(POLISH_STEPS + 1):
-        r, jac_z = _residuals_and_jacobian(space, layout, data, fit_options, z)
-        r, jac_z = np.asarray(r), np.asarray(jac_z)
+        r, jac_z = (np.asarray(a) for a in _residuals_and_jacobian(problem, jnp.asarray(z)))
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(jac_z))):
+            break
+        last = (z, r, jac_z)
         step, *_ = np.linalg.lstsq(jac_z, -r, rcond=None)
         variance = float(r @ r) / max(r.size - z.size, 1)
         spread = np.sqrt(variance * np.diag(np.linalg.pinv(jac_z.T @ jac_z)))
         polished = bool(np.all(np.abs(step) <= POLISH_TOLERANCE * spread + 1e-10))
         if polished:
             break
-        z = z + step
-    z = np.asarray(z)
+        z = np.clip(z + step, -Z_LIMIT, Z_LIMIT)
+    if last is None:
+        raise FitError(
+            f"{', '.join(t.source for t in tracks)}: the simulated positions or their "
+            "Jacobian are not finite where the fit stopped; try other starting numbers, "
+            "narrower bounds or --starts"
+        )
+    z, r, jac_z = last
+    return _result(problem, tracks, z, r, jac_z, steps, result, polished, z_start)
+
+
+def _result(problem, tracks, z, r, jac_z, steps, result, polished, z_start) -> FitResult:
+    """The `FitResult` at the fitted vector ``z`` (module docstring)."""
+    lower, upper = problem.lower, problem.upper
     width = upper - lower
     sigmoid = 1.0 / (1.0 + np.exp(-z))
     values = lower + width * sigmoid
+    at_bounds = np.minimum(sigmoid, 1.0 - sigmoid) < AT_BOUND
     jac = jac_z / (width * sigmoid * (1.0 - sigmoid))  # dr/dtheta
     m, p = jac.shape
     variance = float(r @ r) / max(m - p, 1)
@@ -278,7 +492,8 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None,
     correlation[np.ix_(finite, finite)] = covariance[np.ix_(finite, finite)] / np.outer(
         std[finite], std[finite]
     )
-    names = layout.names([v.name for v in space.variables])
+    space, layout, alignment = problem.space, problem.layout, problem.alignment
+    names = layout.names([v.name for v in space.variables], [v.name for v in alignment])
     unidentified = []
     for s_k, v_k in zip(singular, directions, strict=True):
         if not math.isfinite(s_k) or s_k <= 0 or math.sqrt(variance) / s_k > UNIDENTIFIED_WIDTH:
@@ -286,14 +501,14 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None,
             parts = [f"{v_k[i]:+.2f} {names[i]}" for i in order if abs(v_k[i]) > 0.3]
             unidentified.append(" ".join(parts))
     identifiable = std < UNIDENTIFIED_WIDTH * width
-    scales = layout.joint([v.scale for v in space.variables])
-    z_joint = jnp.asarray(z)
-    flights = [space.build(layout.per_track(z_joint, i)) for i in range(len(tracks))]
-    weights = np.concatenate([np.asarray(w) for _, _, w in data])
+    scales = layout.joint([v.scale for v in space.variables], [v.scale for v in alignment])
+    units = np.array([v.unit for v in space.variables], dtype=object)
+    flights = problem.flights(z)
+    weights = np.concatenate([np.asarray(w) for _, _, w in problem.data])
     point_residual = r.reshape(-1, 3) / weights
     return FitResult(
         names=names,
-        units=tuple(layout.joint(np.array([v.unit for v in space.variables], dtype=object))),
+        units=tuple(layout.joint(units, np.array([v.unit for v in alignment], dtype=object))),
         values=values / scales,
         std_errors=std / scales,
         correlation=correlation,
@@ -302,20 +517,23 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None,
         identifiable=identifiable,
         rms_residual_m=float(np.sqrt(np.mean(np.sum(point_residual**2, axis=1)))),
         iterations=int(steps),
-        converged=bool(result == optx.RESULTS.successful) and polished,
+        converged=bool(result == optx.RESULTS.successful) and polished and not at_bounds.any(),
         design=flights[0][0],
         throw=flights[0][1],
         throws=tuple(t for _, t in flights),
         residuals_m=point_residual,
         track_points=tuple(t.n for t in tracks),
-        initial=layout.joint(space.base_values()) / scales,
+        initial=(lower + width / (1.0 + np.exp(-z_start))) / scales,
+        loss=problem.loss,
+        at_bounds=tuple(n for n, b in zip(names, at_bounds, strict=True) if b),
     )
 
 
 def default_variable(name: str, base: float):
     """A `boomerang_jax.Variable` for ``name`` with bounds about its ``base`` value (SI):
     angles +-20 deg (the inclination kept inside (0.5, 89.9) deg), ``cl0`` +-0.5,
-    the release height +-1 m (above 5 cm), other numbers from half to twice the base."""
+    the release height +-1 m (above 5 cm), the wind's components +-5 m/s, a track's
+    offset +-2 m, other numbers from half to twice the base."""
     from .parameters import VARIABLES, Variable
     from .units import DEGREE
 
@@ -333,6 +551,10 @@ def default_variable(name: str, base: float):
         return Variable(name, base - 0.5, base + 0.5)
     if base_name == "release_height":
         return Variable(name, max(base - 1.0, 0.05), base + 1.0, "m")
+    if base_name in WIND_NUMBERS:
+        return Variable(name, base - 5.0, base + 5.0, "m/s")
+    if base_name in ("track_x", "track_y", "track_z"):
+        return Variable(name, base - 2.0, base + 2.0, "m")
     if not base > 0:
         raise DesignError(
             f"--free {name!r}: its base value is {base:g}; give bounds as {name}=LOW:HIGH"

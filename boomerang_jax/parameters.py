@@ -23,7 +23,14 @@ them (density times volume, plus ballast); with a ``mass_override`` (e.g. Table 
 
 Throw numbers: ``speed``, ``chi`` (spin ratio: the spin follows the design's
 reference radius and the speed), ``spin`` (rad/s), ``inclination``, ``elevation``,
-``aim``, ``angle_of_attack``, ``release_height``.
+``aim``, ``angle_of_attack``, ``release_height``, and the wind's horizontal components
+``wind_x`` and ``wind_y`` (m/s, the direction it blows toward, at its reference height).
+Airfoil numbers: ``cl0``, ``cl_alpha``, ``cd0``, ``cd_alpha2``, ``thickness_ratio`` and,
+for the section beyond linear, ``cl_max``, ``cm0``, ``cm_alpha``.
+
+The alignment numbers ``track_heading`` (about z), ``track_x``, ``track_y``,
+``track_z`` place an observed track's frame in the thrower's; `boomerang_jax.fit.fit`
+takes them, a `DesignSpace` refuses them.
 """
 
 import dataclasses
@@ -45,10 +52,16 @@ BLADE_NUMBERS = (
     "span", "root_chord", "taper", "sweep", "arm_angle", "offset", "twist", "dihedral",
 )  # fmt: skip
 _BLADE_ANGLES = ("sweep", "arm_angle", "twist", "dihedral")
-AIRFOIL_NUMBERS = ("cl0", "cl_alpha", "cd0", "cd_alpha2", "thickness_ratio")
+AIRFOIL_NUMBERS = (
+    "cl0", "cl_alpha", "cd0", "cd_alpha2", "thickness_ratio", "cl_max", "cm0", "cm_alpha",
+)  # fmt: skip
 THROW_NUMBERS = (
     "speed", "spin", "inclination", "elevation", "aim", "angle_of_attack", "release_height",
 )  # fmt: skip
+#: The wind at its reference height (m/s, earth frame, the direction it blows toward).
+WIND_NUMBERS = ("wind_x", "wind_y")
+#: How a track's frame sits in the thrower's: `boomerang_jax.fit` only (module docstring).
+ALIGNMENT_NUMBERS = ("track_heading", "track_x", "track_y", "track_z")
 
 #: Every variable name and its dimension (which sets the units its bounds may use).
 VARIABLES = {
@@ -60,6 +73,9 @@ VARIABLES = {
     "cd0": "dimensionless",
     "cd_alpha2": "per_radian_squared",
     "thickness_ratio": "dimensionless",
+    "cl_max": "dimensionless",
+    "cm0": "dimensionless",
+    "cm_alpha": "per_radian",
     "camber": "dimensionless",
     "density": "density",
     "mass": "mass",
@@ -74,6 +90,12 @@ VARIABLES = {
     "aim": "angle",
     "angle_of_attack": "angle",
     "release_height": "length",
+    "wind_x": "speed",
+    "wind_y": "speed",
+    "track_heading": "angle",
+    "track_x": "length",
+    "track_y": "length",
+    "track_z": "length",
 }  # fmt: skip
 _EXTRA_UNITS = {"speed": SPEED_UNITS, "rate": RATE_UNITS}
 _NAME = re.compile(r"^([a-z_0-9]+)(?:\[(\d+)\])?$")
@@ -193,6 +215,8 @@ def _get(design: Design, throw: Throw, section: SectionModel | None, v: Variable
     if name == "chi":
         radius = design.reference_quantities().radius
         return np.asarray(tip_speed_ratio(throw.spin, radius, throw.speed))
+    if name in WIND_NUMBERS:
+        return np.asarray(throw.wind.velocity[WIND_NUMBERS.index(name)])
     return np.asarray(getattr(throw, name))
 
 
@@ -252,6 +276,12 @@ class DesignSpace(eqx.Module):
             raise DesignError(f"design variables repeat: {names}")
         if "chi" in names and "spin" in names:
             raise DesignError("free 'chi' or 'spin', not both")
+        for name in names:
+            if name in ALIGNMENT_NUMBERS:
+                raise DesignError(
+                    f"design variable {name!r} places a track's frame, not the design or the "
+                    "throw: only a fit takes it (boomerang_jax.fit.fit's alignment)"
+                )
         for v, value in zip(self.variables, self.base_values(), strict=True):
             if not v.lower < value < v.upper:
                 s = v.scale
@@ -305,6 +335,9 @@ class DesignSpace(eqx.Module):
                 chi = value
             elif name in THROW_NUMBERS:
                 throw = eqx.tree_at(lambda t, n=name: getattr(t, n), throw, value)
+            elif name in WIND_NUMBERS:
+                wind = throw.wind.velocity.at[WIND_NUMBERS.index(name)].set(value)
+                throw = eqx.tree_at(lambda t: t.wind.velocity, throw, wind)
             else:
                 design = _set_design(design, v, value)
         if section is not None:

@@ -157,7 +157,7 @@ def fit_timing(seeds=(0, 1)):
     fitted to the first 4 s of a synthetic 60 Hz track with 3 cm noise, started off the
     truth; the first fit includes the compile, the next ones (other seeds, same shapes)
     reuse it."""
-    from boomerang_jax.fit import fit
+    from boomerang_jax.fit import FitProblem, fit
     from boomerang_jax.track import track_from_arrays
 
     sport = bj.load_design("sport_twoarm")
@@ -186,6 +186,24 @@ def fit_timing(seeds=(0, 1)):
         out[key] = time.perf_counter() - begin
         out[f"fit_8_numbers_converged_seed_{seed}"] = bool(result.converged)
         out[f"fit_8_numbers_iterations_seed_{seed}"] = int(result.iterations)
+    # The Jacobian the fit needs (660-odd residuals, 8 numbers), by forward mode (what
+    # the fit uses: 8 tangents through the solve) and by reverse mode (one cotangent per
+    # residual, vmapped, through diffrax's checkpointed adjoint).
+    forward = FitProblem.of(space, track, SimulationOptions(model=model))
+    reverse = FitProblem.of(space, track, SimulationOptions(model=model))
+    reverse = eqx.tree_at(lambda p: p.options, reverse,
+                          dataclasses.replace(reverse.options, adjoint="checkpointed"))  # fmt: skip
+    z = space.initial()
+    for name, problem, jacobian in (("forward", forward, jax.jacfwd),
+                                    ("reverse", reverse, jax.jacrev)):  # fmt: skip
+        call = eqx.filter_jit(lambda p, z, jacobian=jacobian: jacobian(p.residuals)(z))
+        begin = time.perf_counter()
+        jax.block_until_ready(call(problem, z))
+        out[f"fit_jacobian_{name}_first_s"] = time.perf_counter() - begin
+        out[f"fit_jacobian_{name}_s"] = median_time(functools.partial(call, problem, z), 3)
+    out["fit_jacobian_reverse_over_forward"] = (
+        out["fit_jacobian_reverse_s"] / out["fit_jacobian_forward_s"]
+    )
     return out
 
 

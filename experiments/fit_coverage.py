@@ -5,13 +5,16 @@ Pitt-Peters inflow and the section pitching moment) is sampled as a 60 Hz tracke
 3 cm noise sees it, the first 4 s, for seeds 0 to ``N_SEEDS - 1``. Each track is fitted
 (`boomerang_jax.fit.fit`) for the speed, the inclination and C_l0, started 2 m/s, 3 deg
 and 0.05 off. Reported: per number, the share of the seeds whose interval ``value +-
-1.96 SE`` holds the truth (issue 15: 90-99%), the mean and spread of the errors in
-standard errors, and, as a check on the covariance itself, the same spread for the
-linearised least-squares solution ``(J^T J)^-1 J^T eps`` over the fitted seeds' noise and
-over ``N_FRESH`` fresh noise draws (J the Jacobian at the truth). Writes
-``fit_coverage.json``.
+1.96 SE`` holds the truth (issue 15: 90-99% over 50 seeds), over all seeds and per block
+of 50, with Wilson intervals; the mean and spread of the errors in standard errors.
 
-Run from the repository root (about 3 min here)::
+As a check on the covariance itself, the linearised least-squares solution
+``(J^T J)^-1 J^T eps`` (J the Jacobian at the truth) for the fitted seeds' noise, and
+for the noise of seeds 0 to ``N_LINEAR - 1`` (cheap: no fit), with its own standard
+errors (the residual variance of each draw): its spread, and the coverage of its
+intervals. Writes ``fit_coverage.json``.
+
+Run from the repository root (about 8 min here)::
 
     python experiments/fit_coverage.py [--out DIR]
 """
@@ -27,13 +30,15 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
-from boomerang_jax.fit import Layout, _residuals, fit, simulation_options  # noqa: E402
+from boomerang_jax.fit import FitProblem, fit  # noqa: E402
+from boomerang_jax.montecarlo import wilson_interval  # noqa: E402
 from boomerang_jax.plotting import experiment_output_dir, write_json  # noqa: E402
 from boomerang_jax.track import track_from_arrays  # noqa: E402
 from boomerang_jax.units import DEGREE  # noqa: E402
 
-N_SEEDS = 50
-N_FRESH = 2000
+N_SEEDS = 100
+BLOCK = 50
+N_LINEAR = 2000
 NOISE_M = 0.03
 RATE_HZ = 60.0
 TRACK_S = 4.0
@@ -75,45 +80,77 @@ def main():
     # The linearised solution at the truth: the covariance's own check.
     truth_space = bj.DesignSpace(variables, sport, throw(25.0, 73.0))
     track = track_from_arrays(clean.times[keep], clean.positions[keep], NOISE_M)
-    options = simulation_options(track, bj.SimulationOptions(model=MODEL))
-    data = ((jnp.asarray(track.times), jnp.asarray(track.positions),
-             jnp.full((track.n, 1), 1 / NOISE_M)),)  # fmt: skip
-    layout = Layout.of(truth_space, 1)
+    problem = FitProblem.of(truth_space, track, bj.SimulationOptions(model=MODEL))
     z = truth_space.initial()
-    jac_z = np.asarray(jax.jacfwd(lambda x: _residuals(x, truth_space, layout, data, options))(z))
+    jac_z = np.asarray(jax.jacfwd(problem.residuals)(z))
     slope = np.asarray((truth_space.upper - truth_space.lower) * jax.nn.sigmoid(z)
                        * (1 - jax.nn.sigmoid(z)))  # fmt: skip
     jac = jac_z / slope
     projection = np.linalg.pinv(jac)
     spread = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)))
     linear_seeds = (noise @ projection.T) / spread
-    fresh = np.random.default_rng(12345).normal(size=(N_FRESH, jac.shape[0]))
-    linear_fresh = (fresh @ projection.T) / spread
-
+    draws = np.array([
+        ((bj.synthetic_track(flight, RATE_HZ, NOISE_M, seed=seed).positions[keep]
+          - clean.positions[keep]) / NOISE_M).reshape(-1)
+        for seed in range(N_LINEAR)
+    ])  # fmt: skip
+    estimate = draws @ projection.T
+    left = draws - estimate @ jac.T
+    s2 = np.sum(left**2, axis=1) / (jac.shape[0] - jac.shape[1])
+    linear = estimate / spread  # in the true standard errors
+    linear_covered = np.abs(estimate) < Z95 * spread * np.sqrt(s2)[:, None]
     names = [v.name for v in variables]
 
     def by_name(values):
         return dict(zip(names, np.asarray(values).tolist(), strict=True))
 
+    covered = np.abs(errors) < Z95
+
+    def coverage(hits):
+        n, k = hits.shape[0], hits.sum(axis=0)
+        return {name: {"share": float(k[i] / n), "wilson_95": list(wilson_interval(int(k[i]), n))}
+                for i, name in enumerate(names)}  # fmt: skip
+
     summary = {
-        "coverage_95": by_name(np.mean(np.abs(errors) < Z95, axis=0)),
+        "coverage_95": coverage(covered),
+        "coverage_95_per_block": {
+            f"seeds {b}-{b + BLOCK - 1}": coverage(covered[b : b + BLOCK])
+            for b in range(0, N_SEEDS, BLOCK)
+        },  # fmt: skip
         "error_over_se_mean": by_name(errors.mean(axis=0)),
         "error_over_se_std": by_name(errors.std(axis=0)),
-        "linearised_seeds_std": by_name(linear_seeds.std(axis=0)),
-        "linearised_fresh_std": by_name(linear_fresh.std(axis=0)),
+        "linearised_fitted_seeds_std": by_name(linear_seeds.std(axis=0)),
+        "linearised_std": by_name(linear.std(axis=0)),
+        "linearised_coverage_95": coverage(linear_covered),
+        "linearised_std_per_block": {
+            f"seeds {b}-{b + BLOCK - 1}": by_name(linear[b : b + BLOCK].std(axis=0))
+            for b in range(0, N_LINEAR, BLOCK)
+        },  # fmt: skip
         "fit_minus_linearised_max_se": float(np.abs(errors - linear_seeds).max()),
         "n_seeds": N_SEEDS,
-        "n_fresh": N_FRESH,
+        "n_linear": N_LINEAR,
         "run_s": time.perf_counter() - start,
     }
     write_json(summary, out / "fit_coverage.json")
-    print("| number | coverage of 95% intervals | error / SE, mean | spread | linearised, these "
-          "seeds | linearised, fresh draws |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
+
+    def cell(c):
+        return f"{c['share']:.0%} [{c['wilson_95'][0]:.0%}, {c['wilson_95'][1]:.0%}]"
+
+    blocks = list(summary["coverage_95_per_block"])
+    print(f"| number | coverage, {N_SEEDS} fits | " + " | ".join(blocks)
+          + " | error / SE: mean, spread | linearised: coverage, spread |")  # fmt: skip
+    print("|---" * (4 + len(blocks)) + "|")
     for n in names:
-        print(f"| {n} | {summary['coverage_95'][n]:.0%} | {summary['error_over_se_mean'][n]:+.2f} "
-              f"| {summary['error_over_se_std'][n]:.2f} | {summary['linearised_seeds_std'][n]:.2f} "
-              f"| {summary['linearised_fresh_std'][n]:.2f} |")  # fmt: skip
+        per_block = " | ".join(cell(summary["coverage_95_per_block"][b][n]) for b in blocks)
+        print(f"| {n} | {cell(summary['coverage_95'][n])} | {per_block} | "
+              f"{summary['error_over_se_mean'][n]:+.2f}, {summary['error_over_se_std'][n]:.2f} | "
+              f"{cell(summary['linearised_coverage_95'][n])}, "
+              f"{summary['linearised_std'][n]:.2f} |")  # fmt: skip
+    spreads = np.array([list(v.values()) for v in summary["linearised_std_per_block"].values()])
+    print(
+        f"linearised spread per block of {BLOCK} seeds ({N_LINEAR} seeds): "
+        f"{spreads.min():.2f} to {spreads.max():.2f}"
+    )
     print(
         f"fit minus linearised: at most {summary['fit_minus_linearised_max_se']:.2f} SE; "
         f"{summary['run_s']:.0f} s",

@@ -12,7 +12,7 @@ import pytest
 
 import boomerang_jax as bj
 from boomerang_jax.cli import main
-from boomerang_jax.fit import Layout, _residuals, fit, simulation_options
+from boomerang_jax.fit import ROBUST_SCALE, FitProblem, fit, robust_residuals, to_track_frame
 from boomerang_jax.track import track_from_arrays
 from boomerang_jax.units import DEGREE
 
@@ -70,19 +70,15 @@ def test_the_fit_recovers_the_throw_and_the_section_within_three_standard_errors
 
 
 def test_the_forward_mode_jacobian_is_the_finite_difference(space, observed, fitted):
-    options = simulation_options(observed, bj.SimulationOptions(model=MODEL))
-    data = ((jnp.asarray(observed.times), jnp.asarray(observed.positions),
-             jnp.full((observed.n, 1), 1 / 0.03)),)  # fmt: skip
-    layout = Layout.of(space, 1)
+    problem = FitProblem.of(space, observed, bj.SimulationOptions(model=MODEL))
     z = space.unconstrained(jnp.asarray([TRUTH["speed"], TRUTH["inclination"] * DEGREE,
                                          TRUTH["cl0"]]))  # fmt: skip
-    function = lambda x: _residuals(x, space, layout, data, options)  # noqa: E731
-    residual = jax.jit(function)
-    jacobian = np.asarray(jax.jit(jax.jacfwd(function))(z))
+    residual = eqx.filter_jit(lambda p, x: p.residuals(x))
+    jacobian = np.asarray(eqx.filter_jit(lambda p, x: jax.jacfwd(p.residuals)(x))(problem, z))
     h = 1e-4
     for k in range(3):
         e = jnp.zeros(3).at[k].set(h)
-        fd = (np.asarray(residual(z + e)) - np.asarray(residual(z - e))) / (2 * h)
+        fd = (np.asarray(residual(problem, z + e)) - np.asarray(residual(problem, z - e))) / (2 * h)
         scale = np.abs(fd).max()
         assert np.abs(jacobian[:, k] - fd).max() < 1e-4 * scale, k
 
@@ -102,8 +98,10 @@ def test_two_throws_fitted_jointly_share_the_section_and_keep_their_speeds(sport
         (bj.Variable("cl0", 0.3, 0.8), bj.Variable("speed", 15.0, 35.0, "m/s")),
         start, _throw(25.0, 73.0),
     )  # fmt: skip
-    result = fit(space, tracks, bj.SimulationOptions(model=MODEL))
+    starts = [_throw(23.0, 73.0), _throw(27.0, 73.0)]
+    result = fit(space, tracks, bj.SimulationOptions(model=MODEL), throws=starts)
     assert result.names == ("cl0", "speed@1", "speed@2") and result.converged
+    np.testing.assert_allclose(result.initial, [0.5, 23.0, 27.0], rtol=1e-9)
     z = (result.values - np.array([0.546, 24.0, 26.0])) / result.std_errors
     assert np.all(np.abs(z) < 3.0), z
     assert result.track_points == (tracks[0].n, tracks[1].n)
@@ -174,3 +172,136 @@ def test_boomerang_fit_refuses_bad_requests_in_one_line(tmp_path, capsys):
     early.write_text("t,x,y,z\n" + "".join(f"{0.1 * k - 0.2},{k},0,1\n" for k in range(8)))
     assert main(["fit", str(early), "--free", "speed", "--out", str(tmp_path / "o")]) == 2
     assert "times are from the release" in capsys.readouterr().err
+
+
+def test_the_robust_losses_rescale_residuals_to_their_rho():
+    """Squares of the rescaled residuals are 2 rho(r) (Huber, Cauchy); the rescaling is
+    the identity for small residuals, continuous at Huber's corner, and has a finite
+    gradient everywhere, zero included."""
+    r = jnp.linspace(-12.0, 12.0, 2401)
+    for loss, k in ROBUST_SCALE.items():
+        a = np.abs(np.asarray(r))
+        rho = np.where(a <= k, a**2 / 2, k * a - k**2 / 2) if loss == "huber" else (
+            k**2 / 2 * np.log1p((a / k) ** 2))  # fmt: skip
+        np.testing.assert_allclose(np.asarray(robust_residuals(r, loss)) ** 2, 2 * rho,
+                                   rtol=1e-12, atol=1e-14)  # fmt: skip
+        slope = jax.vmap(jax.grad(lambda x, loss=loss: robust_residuals(x, loss)))(r)
+        assert np.all(np.isfinite(np.asarray(slope)))
+        assert abs(float(jax.grad(lambda x, loss=loss: robust_residuals(x, loss))(0.0)) - 1) < 1e-12
+    np.testing.assert_array_equal(robust_residuals(r, "squared"), r)
+    k = ROBUST_SCALE["huber"]
+    below, above = robust_residuals(jnp.array([k - 1e-9, k + 1e-9]), "huber")
+    assert abs(float(above - below)) < 1e-8
+
+
+def test_the_track_frame_is_turned_then_shifted():
+    p = jnp.array([[1.0, 0.0, 2.0], [0.0, 3.0, -1.0]])
+    q = to_track_frame(p, ["track_heading", "track_x", "track_z"], [jnp.pi / 2, 0.5, 1.0])
+    np.testing.assert_allclose(q, [[0.5, 1.0, 3.0], [-2.5, 0.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(to_track_frame(p, [], []), p)
+
+
+@pytest.fixture(scope="module")
+def windy_camera(sport):
+    """The 73 deg throw in a 2 m/s wind (x 1.5, y -1.3 m/s), its track seen by a camera
+    turned 4 deg and 0.6 m off (x -0.4, y 0.5 m), 4 s at 60 Hz, 3 cm noise."""
+    throw = eqx.tree_at(lambda t: t.wind, _throw(25.0, 73.0), bj.Wind([1.5, -1.3, 0.0]))
+    flight = bj.simulate(sport, throw, bj.SimulationOptions(model=MODEL))
+    track = bj.synthetic_track(flight, 60.0, 0.03, seed=3)
+    keep = track.times < 4.0
+    seen = to_track_frame(jnp.asarray(track.positions[keep]), ["track_heading", "track_x",
+                          "track_y"], [4.0 * DEGREE, -0.4, 0.5])  # fmt: skip
+    return track_from_arrays(track.times[keep], np.asarray(seen), 0.03, "camera")
+
+
+@pytest.mark.slow
+def test_the_wind_and_the_cameras_frame_are_fitted_beside_the_throw(sport, windy_camera):
+    space = bj.DesignSpace(
+        (bj.Variable("speed", 15.0, 35.0, "m/s"), bj.Variable("wind_x", -5.0, 5.0, "m/s"),
+         bj.Variable("wind_y", -5.0, 5.0, "m/s")),
+        sport, _throw(24.0, 73.0),
+    )  # fmt: skip
+    alignment = (bj.Variable("track_heading", -20.0, 20.0, "deg"),
+                 bj.Variable("track_x", -2.0, 2.0), bj.Variable("track_y", -2.0, 2.0))  # fmt: skip
+    result = fit(space, windy_camera, bj.SimulationOptions(model=MODEL), alignment=alignment)
+    assert result.converged and result.names[3:] == ("track_heading", "track_x", "track_y")
+    truth = np.array([25.0, 1.5, -1.3, 4.0, -0.4, 0.5])
+    z = (result.values - truth) / result.std_errors
+    assert np.all(np.abs(z) < 3.0), z
+    assert np.all(result.identifiable)
+    np.testing.assert_allclose(np.asarray(result.throw.wind.velocity)[:2], result.values[1:3])
+    assert abs(result.rms_residual_m / (np.sqrt(3) * 0.03) - 1) < 0.1
+
+
+@pytest.mark.slow
+def test_a_robust_loss_ignores_tracking_outliers_that_bias_least_squares(space, observed, fitted):
+    """Every 15th point of the track thrown 1.5 m off (a tracker's wrong blob): least
+    squares lands many of the clean track's standard errors from the truth, the Huber
+    fit within three of its own (and of the clean fit's)."""
+    positions = observed.positions.copy()
+    positions[::15] += np.array([1.5, -1.0, 0.5])
+    spoiled = track_from_arrays(observed.times, positions, 0.03, "outliers")
+    truth = np.array([TRUTH[n] for n in ("speed", "inclination", "cl0")])
+    squared = fit(space, spoiled, bj.SimulationOptions(model=MODEL))
+    assert np.max(np.abs(squared.values - truth) / fitted.std_errors) > 10.0
+    robust = fit(space, spoiled, bj.SimulationOptions(model=MODEL), loss="huber")
+    assert robust.converged and robust.loss == "huber"
+    for scale in (robust.std_errors, fitted.std_errors):
+        z = (robust.values - truth) / scale
+        assert np.all(np.abs(z) < 3.0), z
+
+
+def test_fit_refuses_bad_options_in_one_line(space, observed):
+    unweighted = track_from_arrays(observed.times, observed.positions, None, "no sigma")
+    cases = [
+        (dict(loss="l1"), "loss = 'l1'"),
+        (dict(starts=-1), "starts = -1"),
+        (dict(alignment=(bj.Variable("speed", 1.0, 2.0),)), "alignment number 'speed'"),
+        (dict(alignment=(bj.Variable("track_x", 0.5, 2.0),)), "must hold 0"),
+        (dict(throws=[_throw(25.0, 73.0)] * 2), "2 starting throws for 1 tracks"),
+    ]
+    for kwargs, message in cases:
+        with pytest.raises(bj.DesignError, match=message):
+            fit(space, observed, **kwargs)
+    with pytest.raises(bj.DesignError, match="no sigma column"):
+        fit(space, unweighted, loss="huber")
+    with pytest.raises(bj.DesignError, match="only a fit takes it"):
+        bj.DesignSpace((bj.Variable("track_heading", -5.0, 5.0, "deg"),), space.design,
+                       space.throw)  # fmt: skip
+
+
+def test_the_wind_and_the_new_section_numbers_are_design_space_variables(sport):
+    throw = eqx.tree_at(lambda t: t.wind, _throw(25.0, 73.0), bj.Wind([1.0, -2.0, 0.5]))
+    design = eqx.tree_at(lambda d: (d.airfoil.cm0, d.airfoil.cl_max), sport,
+                         (jnp.asarray(-0.02), jnp.asarray(1.1)))  # fmt: skip
+    space = bj.DesignSpace(
+        (bj.Variable("wind_y", -5.0, 5.0, "m/s"), bj.Variable("cm0", -0.1, 0.1),
+         bj.Variable("cl_max", 0.8, 1.5)),
+        design, throw,
+    )  # fmt: skip
+    np.testing.assert_allclose(space.base_values(), [-2.0, -0.02, 1.1])
+    new_design, new_throw = space.build(space.unconstrained(jnp.array([3.0, 0.05, 1.2])))
+    np.testing.assert_allclose(new_throw.wind.velocity, [1.0, 3.0, 0.5])
+    np.testing.assert_allclose([new_design.airfoil.cm0, new_design.airfoil.cl_max], [0.05, 1.2])
+
+
+@pytest.mark.slow
+def test_a_start_at_the_edge_of_the_box_ends_on_a_bound_and_multi_start_recovers(
+    sport, observed, fitted
+):
+    """Started at 33 m/s, 86 deg and C_l0 0.32, one fit runs into the bounds: it says so
+    (not converged, the numbers named). A seeded screen of 16 starts finds the minimum
+    the fit from the good start found."""
+    start = eqx.tree_at(lambda d: d.airfoil.cl0, sport, jnp.asarray(0.32))
+    variables = (
+        bj.Variable("speed", 15.0, 35.0, "m/s"),
+        bj.Variable("inclination", 50.0, 89.0, "deg"),
+        bj.Variable("cl0", 0.3, 0.8),
+    )
+    space = bj.DesignSpace(variables, start, _throw(33.0, 86.0))
+    single = fit(space, observed, bj.SimulationOptions(model=MODEL))
+    assert not single.converged and single.at_bounds
+    assert single.rms_residual_m > 10 * fitted.rms_residual_m
+    multi = fit(space, observed, bj.SimulationOptions(model=MODEL), starts=16, seed=0)
+    assert multi.converged and not multi.at_bounds
+    assert np.all(np.abs(multi.values - fitted.values) < 0.01 * fitted.std_errors)
