@@ -434,10 +434,10 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
     best = None
     for k, z0 in enumerate(candidates):
         z, steps, result = _least_squares(problem, jnp.asarray(z0), max_steps, rtol, atol)
-        z = np.clip(np.asarray(z), -Z_LIMIT, Z_LIMIT)
+        z, steps = np.clip(np.asarray(z), -Z_LIMIT, Z_LIMIT), int(steps)
         cost = float(_cost(problem, jnp.asarray(z)))
         cost = cost if math.isfinite(cost) else math.inf
-        say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {int(steps)} steps")
+        say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {steps} steps")
         if best is None or cost < best[0]:
             best = (cost, z, steps, result)
     _, z, steps, result = best

@@ -166,12 +166,12 @@ def fit_timing(seeds=(0, 1)):
                      release_height=1.5)  # fmt: skip
     flight = simulate(sport, truth, SimulationOptions(model=model, n_save=4801))
     start = bj.Throw(speed=24.0, spin=2 * np.pi * 9.5, inclination=71 * DEGREE,
-                     elevation=1 * DEGREE, aim=1 * DEGREE, angle_of_attack=1 * DEGREE,
+                     elevation=1 * DEGREE, aim=91 * DEGREE, angle_of_attack=1 * DEGREE,
                      release_height=1.4)  # fmt: skip
     variables = (
         bj.Variable("speed", 15.0, 35.0, "m/s"), bj.Variable("spin", 40.0, 90.0),
         bj.Variable("inclination", 55.0, 85.0, "deg"), bj.Variable("elevation", -10.0, 20.0, "deg"),
-        bj.Variable("aim", -20.0, 20.0, "deg"), bj.Variable("angle_of_attack", -10.0, 15.0, "deg"),
+        bj.Variable("aim", 70.0, 110.0, "deg"), bj.Variable("angle_of_attack", -10.0, 15.0, "deg"),
         bj.Variable("release_height", 1.0, 2.0, "m"), bj.Variable("cl0", 0.3, 0.8),
     )  # fmt: skip
     space = bj.DesignSpace(variables, sport, start)
@@ -186,6 +186,9 @@ def fit_timing(seeds=(0, 1)):
         out[key] = time.perf_counter() - begin
         out[f"fit_8_numbers_converged_seed_{seed}"] = bool(result.converged)
         out[f"fit_8_numbers_iterations_seed_{seed}"] = int(result.iterations)
+        truth_values = np.array([25.0, 2 * np.pi * 10.0, 73.0, 0.0, 90.0, 0.0, 1.5, 0.546])
+        error = np.abs(result.values - truth_values) / result.std_errors
+        out[f"fit_8_numbers_max_error_over_se_seed_{seed}"] = float(error.max())
     # The Jacobian the fit needs (660-odd residuals, 8 numbers), by forward mode (what
     # the fit uses: 8 tangents through the solve) and by reverse mode (one cotangent per
     # residual, vmapped, through diffrax's checkpointed adjoint).

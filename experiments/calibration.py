@@ -118,6 +118,7 @@ def model_form(sport):
         "fitted": dict(zip(result.names, result.values.tolist(), strict=True)),
         "std_errors": dict(zip(result.names, result.std_errors.tolist(), strict=True)),
         "converged": result.converged,
+        "at_bounds": list(result.at_bounds),
         "fit_s": fit_s,
     }
     return record, track, before, result
@@ -179,7 +180,7 @@ def plot(track, before, result, path):
     plan.set(xlabel="x (m)", ylabel="y (m)", title="plan view")
     side.set(xlabel="horizontal distance from the thrower (m)", ylabel="height z (m)",
              title="side view")  # fmt: skip
-    plan.legend(fontsize=8)
+    plan.legend(fontsize=8, loc="lower left")
     for k, name in enumerate("xyz"):
         resid.plot(track.times, result.residuals_m[:, k], ".", ms=2.5, label=name)
     resid.set(xlabel="time since release (s)", ylabel="averaged fit minus track (m)",
@@ -207,7 +208,10 @@ def main():
           f"mean-square difference; left: {a['residual_after_slow_rms_m']:.3f} m slow, "
           f"{a['residual_after_fast_rms_m']:.3f} m within a revolution")  # fmt: skip
     for name, value in a["fitted"].items():
-        print(f"  {name}: {a['true'][name]:.5g} -> {value:.5g} +- {a['std_errors'][name]:.2g}")
+        bound = " (at its bound)" if name in a["at_bounds"] else ""
+        print(f"  {name}: {a['true'][name]:.5g} -> {value:.5g} +- {a['std_errors'][name]:.2g}"
+              f"{bound}")  # fmt: skip
+    print(f"  converged: {a['converged']}")
     print("B. C_l0 30% low, three flights fitted jointly:")
     print(f"  C_l0 {b['cl0_start']:.4f} -> {b['cl0_fitted']:.5f} +- {b['cl0_std_error']:.2g} "
           f"(true {TRUE_CL0}); errors / SE {b['errors_over_se']}")  # fmt: skip
