@@ -97,7 +97,23 @@ def _throw_from_args(args, design):
     from .units import DEGREE, MPH
     from .validation import DesignError
 
-    speed = args.speed_mph * MPH
+    for flag, value in (("--speed-mph", args.speed_mph), ("--speed", args.speed)):
+        if value is not None and not value > 0:
+            raise DesignError(f"{flag} = {value:g}; the release speed must be > 0")
+    for flag, value in (("--wind-mph", args.wind_mph), ("--wind", args.wind)):
+        if value is not None and not value >= 0:
+            raise DesignError(
+                f"{flag} = {value:g}; the wind speed must be >= 0 (--wind-toward-deg sets "
+                "where it blows)"
+            )
+    if args.speed is not None:
+        speed = args.speed
+    else:
+        speed = (60.0 if args.speed_mph is None else args.speed_mph) * MPH
+    if args.wind is not None:
+        wind = args.wind
+    else:
+        wind = (5.0 if args.wind_mph is None else args.wind_mph) * MPH
     if args.chi is not None and args.spin_rad_s is not None:
         raise DesignError("give --spin-rad-s or --chi, not both")
     if args.chi is not None:
@@ -112,23 +128,73 @@ def _throw_from_args(args, design):
         aim=args.aim_deg * DEGREE,
         angle_of_attack=args.angle_of_attack_deg * DEGREE,
         release_height=args.release_height_m,
-        wind=horizontal_wind(args.wind_mph * MPH, args.wind_toward_deg * DEGREE),
+        release_phase=args.release_phase_deg * DEGREE,
+        wind=horizontal_wind(wind, args.wind_toward_deg * DEGREE),
         handedness=design.handedness,
     )
 
 
+def _air_and_gravity(args) -> dict:
+    """The ``SimulationOptions`` numbers of ``--air-density`` and ``--gravity``."""
+    return {"air_density": args.air_density, "gravity": args.gravity}
+
+
+def _throw_record(throw) -> dict:
+    """The throw actually flown, in the units of the command's options (SI speeds)."""
+    import numpy as np
+
+    from .units import DEGREE
+
+    return {
+        "speed_m_s": float(throw.speed),
+        "spin_rad_s": float(throw.spin),
+        "inclination_deg": float(throw.inclination) / DEGREE,
+        "elevation_deg": float(throw.elevation) / DEGREE,
+        "aim_deg": float(throw.aim) / DEGREE,
+        "angle_of_attack_deg": float(throw.angle_of_attack) / DEGREE,
+        "release_height_m": float(throw.release_height),
+        "release_phase_deg": float(throw.release_phase) / DEGREE,
+        "wind_m_s": np.asarray(throw.wind.velocity).tolist(),
+        "handedness": "right" if throw.handedness > 0 else "left",
+    }
+
+
+def _throw_line(record: dict) -> str:
+    """One line of `_throw_record`."""
+    from .units import MPH
+
+    r = record
+    wind = sum(w * w for w in r["wind_m_s"]) ** 0.5
+    return (
+        f"{r['speed_m_s']:.3g} m/s ({r['speed_m_s'] / MPH:.3g} mph), spin "
+        f"{r['spin_rad_s']:.4g} rad/s, inclination {r['inclination_deg']:.4g} deg, elevation "
+        f"{r['elevation_deg']:.4g} deg, aim {r['aim_deg']:.4g} deg, angle of attack "
+        f"{r['angle_of_attack_deg']:.4g} deg, from {r['release_height_m']:.3g} m, wind "
+        f"{wind:.3g} m/s, {r['handedness']}-handed"
+    )
+
+
 def _add_throw_arguments(parser, release_height: float = 0.0):
-    """The throw options shared by `simulate` and `montecarlo` (defaults: Fig. 42)."""
+    """The throw options shared by `simulate`, `fit` and `montecarlo` (defaults: Fig.
+    42), and the air and gravity."""
+    from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
+
     parser.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
     parser.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
-    parser.add_argument("--speed-mph", type=float, default=60.0, help="release speed (mph)")
+    speed = parser.add_mutually_exclusive_group()
+    speed.add_argument(
+        "--speed-mph", type=float, default=None, help="release speed (mph; default 60)"
+    )
+    speed.add_argument("--speed", type=float, default=None, help="release speed (m/s)")
     spin = parser.add_mutually_exclusive_group()
     spin.add_argument("--spin-rad-s", type=float, default=None, help="spin rate (default 88)")
     spin.add_argument("--chi", type=float, default=None, help="tip-speed ratio instead of spin")
     parser.add_argument("--inclination-deg", type=float, default=75.0, help="theta_0 (deg)")
     parser.add_argument("--elevation-deg", type=float, default=30.0, help="velocity elevation")
     parser.add_argument("--aim-deg", type=float, default=90.0, help="azimuth from +X toward +Y")
-    parser.add_argument("--wind-mph", type=float, default=5.0, help="wind speed (mph)")
+    wind = parser.add_mutually_exclusive_group()
+    wind.add_argument("--wind-mph", type=float, default=None, help="wind speed (mph; default 5)")
+    wind.add_argument("--wind", type=float, default=None, help="wind speed (m/s)")
     parser.add_argument("--wind-toward-deg", type=float, default=0.0, help="wind blows toward")
     parser.add_argument(
         "--angle-of-attack-deg", type=float, default=0.0, help="disk tilted back from the velocity"
@@ -136,6 +202,18 @@ def _add_throw_arguments(parser, release_height: float = 0.0):
     parser.add_argument(
         "--release-height-m", type=float, default=release_height, help="CG height at release"
     )
+    parser.add_argument(
+        "--release-phase-deg", type=float, default=0.0,
+        help="blade 1's angle from the velocity in the rotation plane at release (deg)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--air-density", type=float, default=SEA_LEVEL_AIR_DENSITY,
+        help=f"air density (kg/m^3; default {SEA_LEVEL_AIR_DENSITY:g}, sea level)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--gravity", type=float, default=STANDARD_GRAVITY,
+        help=f"gravitational acceleration (m/s^2; default {STANDARD_GRAVITY:g})",
+    )  # fmt: skip
 
 
 def _montecarlo(args) -> int:
@@ -153,7 +231,7 @@ def _montecarlo(args) -> int:
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     scatter = mc.realistic_scatter(throw, design)
-    options = SimulationOptions(model=_model_from_args(args))
+    options = SimulationOptions(model=_model_from_args(args), **_air_and_gravity(args))
     result = mc.run(
         design, throw, scatter, args.n, jax.random.key(args.seed), options,
         chunk=args.chunk, progress=not args.quiet,
@@ -165,6 +243,7 @@ def _montecarlo(args) -> int:
         subset = jax.tree_util.tree_map(lambda x: x[result.valid][:k], result.samples)
         summary["sensitivities"] = mc.sensitivities(design, throw, scatter, subset, options)
     summary["design"] = design.name
+    summary["throw"] = _throw_record(throw)
     summary["inflow"] = args.inflow
     summary["scatter"] = {"kind": "realistic_scatter", "std_si": scatter.spreads()}
     paths = mc.write_outputs(result, summary, args.out)
@@ -312,8 +391,9 @@ def _simulate(args) -> int:
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     options = SimulationOptions(
-        model=_model_from_args(args), rtol=args.rtol, atol=args.rtol, t_max=args.t_max
-    )
+        model=_model_from_args(args), rtol=args.rtol, atol=args.rtol, t_max=args.t_max,
+        **_air_and_gravity(args),
+    )  # fmt: skip
     flight = simulate(design, throw, options)
     if args.track_csv is not None:
         from .track import synthetic_track, write_track_csv
@@ -321,7 +401,8 @@ def _simulate(args) -> int:
         track = synthetic_track(flight, args.track_rate_hz, args.track_noise_m, args.seed)
         write_track_csv(track, args.track_csv)
     warnings = _flight_warnings(flight, options)
-    result = _flight_record(design, throw, options, flight, warnings)
+    result = {"throw": _throw_record(throw), **_flight_record(design, throw, options, flight,
+                                                              warnings)}  # fmt: skip
     if args.plot:
         from .plotting import plot_flight
 
@@ -333,7 +414,7 @@ def _simulate(args) -> int:
     if args.json:
         print(jsonio.dumps(result, indent=2))
     else:
-        rows = _flight_rows(design, flight, result)
+        rows = [("throw", _throw_line(result["throw"])), *_flight_rows(design, flight, result)]
         width = max(len(k) for k, _ in rows)
         for k, v in rows:
             print(f"{k:<{width}}  {v}")
@@ -418,7 +499,8 @@ def _fit(args) -> int:
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     space, alignment = _free_space(args, design, throw)
-    options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol)
+    options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol,
+                                **_air_and_gravity(args))  # fmt: skip
     sources = ", ".join(t.source for t in tracks)
     if not args.quiet:
         free = ", ".join(space.names + tuple(v.name for v in alignment))

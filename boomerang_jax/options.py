@@ -11,7 +11,7 @@ from . import solvers
 from .models import AbstractFlightModel, TimeAccurate, as_model
 from .status import Status
 from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
-from .validation import DesignError
+from .validation import DesignError, check_range
 
 ADJOINTS = ("replay", "checkpointed", "forward")
 SOLVERS = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5, "dopri8": dfx.Dopri8}
@@ -75,6 +75,8 @@ class SimulationOptions(eqx.Module):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise DesignError(f"{name} = {value!r}; a finite number > 0 is required")
+        check_range("air_density", self.air_density, low=0.0, low_open=False, unit="kg/m^3")
+        check_range("gravity", self.gravity, low=0.0, low_open=False, unit="m/s^2")
         if (self.n_save or 3) < 3 or self.n_per_blade < 1 or (self.max_steps or 1) < 1:
             raise DesignError("n_save >= 3, n_per_blade >= 1 and max_steps >= 1 are required")
 

@@ -73,7 +73,7 @@ SIMULATE_KEYS = [
     "flight_time_s", "landing_point_m", "max_distance_m", "max_height_m", "closest_approach_m",
     "closest_approach_time_s",
     "launch_curvature_radius_m", "steps", "outcome", "succeeded", "returned",
-    "max_height_time_s", "within_model_validity", "warnings",
+    "max_height_time_s", "within_model_validity", "warnings", "throw",
 ]  # fmt: skip
 
 
@@ -92,7 +92,11 @@ def test_simulate_json_and_plot(tmp_path, capsys):
 @pytest.mark.parametrize(
     "args,message",
     [
-        (["--speed-mph", "0"], "throw.speed = 0 m/s is outside"),
+        (["--speed-mph", "0"], "--speed-mph = 0; the release speed must be > 0"),
+        (["--speed", "-3"], "--speed = -3; the release speed must be > 0"),
+        (["--wind-mph", "-1"], "--wind-mph = -1; the wind speed must be >= 0"),
+        (["--air-density", "-1"], "air_density = -1 kg/m^3 is outside"),
+        (["--gravity", "nan"], "gravity = nan is not a finite number"),
         (["--elevation-deg", "-5"], "a throw into the ground"),
         (["--model", "averaged", "--inclination-deg", "95"], "throw.inclination = 95 deg"),
     ],
@@ -101,3 +105,32 @@ def test_simulate_bad_input_is_one_line(capsys, args, message):
     assert main(["simulate", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_simulate_takes_si_options_and_says_what_it_flew(capsys):
+    """``--speed`` and ``--wind`` in m/s fly the same throw as the mph defaults (60 and 5
+    mph), the JSON's ``throw`` is that throw, and ``--release-phase-deg``, the air
+    density and gravity reach the flight."""
+
+    def run(*extra):
+        code = main(["simulate", "--model", "averaged", "--json", *extra])
+        return code, json.loads(capsys.readouterr().out)
+
+    code, default = run()
+    code_si, si = run("--speed", "26.8224", "--wind", "2.2352")
+    assert code == code_si == 0
+    assert si["throw"] == default["throw"]
+    np.testing.assert_allclose(si["landing_point_m"], default["landing_point_m"], rtol=1e-12)
+    throw = default["throw"]
+    np.testing.assert_allclose([throw["speed_m_s"], throw["spin_rad_s"], throw["inclination_deg"],
+                                throw["elevation_deg"], throw["aim_deg"]],
+                               [26.8224, 88.0, 75.0, 30.0, 90.0], rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(np.linalg.norm(throw["wind_m_s"]), 2.2352, rtol=1e-12)
+    assert throw["handedness"] == "right"
+    _, phased = run("--release-phase-deg", "45")
+    assert phased["throw"]["release_phase_deg"] == pytest.approx(45.0)
+    _, thin = run("--air-density", "1.0", "--gravity", "9.7")
+    assert thin["landing_point_m"] != default["landing_point_m"]
+    # Thinner air (18% less): Eqn 63's path radius goes as 1 / rho, the path opens.
+    assert thin["circle_fit_radius_m"] > default["circle_fit_radius_m"]
