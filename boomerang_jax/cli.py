@@ -553,6 +553,7 @@ def _fit(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .aero import REVERSED_FLOW
+    from .fit import LOSSES, SCREEN_KEPT
     from .inflow import INFLOW_KINDS
     from .models import MODELS
 
@@ -643,14 +644,14 @@ def build_parser() -> argparse.ArgumentParser:
         "in the thrower's",
     )  # fmt: skip
     fitting.add_argument(
-        "--loss", choices=("squared", "huber", "cauchy"), default="squared",
+        "--loss", choices=LOSSES, default="squared",
         help="squared (least squares, default), or huber or cauchy for tracks with outliers "
         "(the track must give sigma)",
     )  # fmt: skip
     fitting.add_argument(
         "--starts", type=int, default=0, metavar="N",
-        help="multi-start: screen N random starts inside the bounds and fit the best 3 "
-        "(default 0: one fit from the given throw)",
+        help=f"multi-start: screen N random starts inside the bounds and fit the best "
+        f"{SCREEN_KEPT} (default 0: one fit from the given throw)",
     )  # fmt: skip
     fitting.add_argument("--seed", type=int, default=0, help="multi-start screen seed")
     fitting.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")

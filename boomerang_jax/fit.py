@@ -37,6 +37,7 @@ What comes out (`FitResult`), at the optimum ``theta*`` with ``J = dr/dtheta``:
 
 import dataclasses
 import math
+import sys
 
 import equinox as eqx
 import jax
@@ -53,6 +54,7 @@ from .validation import DesignError
 
 UNIDENTIFIED_WIDTH = 0.25  # 1-sigma uncertainty over the bound width that flags a direction
 GRID_PER_FRAME = 4  # save points per track frame interval
+MAX_SAVE_SPACING_S = 0.01  # ... and at most this far apart (s)
 POLISH_STEPS = 5  # Gauss-Newton steps after Levenberg-Marquardt, at most
 POLISH_TOLERANCE = 0.01  # ... until every step is under this share of its standard error
 SINGULAR_FLOOR = 1e-12  # singular values below this share of the largest: a blind direction
@@ -74,11 +76,11 @@ class FitError(DesignError):
 def simulation_options(tracks, options: SimulationOptions) -> SimulationOptions:
     """``options`` for fitting ``tracks`` (a `Track` or several): forward mode,
     simulated to ``TAIL_S`` past the last track time, with a save grid `GRID_PER_FRAME`
-    times the fastest track's median frame rate (at least every 10 ms)."""
+    times the fastest track's median frame rate (no coarser than `MAX_SAVE_SPACING_S`)."""
     tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
     t_end = max(float(t.times[-1]) for t in tracks) + TAIL_S
     frame = min(float(np.median(np.diff(t.times))) for t in tracks)
-    spacing = min(frame / GRID_PER_FRAME, 0.01)
+    spacing = min(frame / GRID_PER_FRAME, MAX_SAVE_SPACING_S)
     n_save = int(math.ceil(t_end / spacing)) + 1
     return dataclasses.replace(options, adjoint="forward", t_max=t_end, n_save=n_save)
 
@@ -384,8 +386,6 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
       uniformly over the bounds (NumPy, ``seed``) and at the start above, and the
       `SCREEN_KEPT` lowest are each fitted; the lowest fit is kept.
     - ``progress``: one line per stage on stderr."""
-    import sys
-
     options = SimulationOptions(model="averaged") if options is None else options
     tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
     if not tracks:
@@ -431,16 +431,19 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
         say(f"screened {len(candidates)} starts (seed {seed}); fitting the best "
             f"{len(order)}, costs {', '.join(f'{costs[k]:.4g}' for k in order)}")  # fmt: skip
         candidates = [candidates[k] for k in order]
-    best = None
+    fits = []
     for k, z0 in enumerate(candidates):
         z, steps, result = _least_squares(problem, jnp.asarray(z0), max_steps, rtol, atol)
         z, steps = np.clip(np.asarray(z), -Z_LIMIT, Z_LIMIT), int(steps)
+        if len(candidates) == 1:  # nothing to compare: no cost to compile
+            say(f"fit: {steps} steps")
+            fits.append((0.0, z, steps, result))
+            break
         cost = float(_cost(problem, jnp.asarray(z)))
         cost = cost if math.isfinite(cost) else math.inf
         say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {steps} steps")
-        if best is None or cost < best[0]:
-            best = (cost, z, steps, result)
-    _, z, steps, result = best
+        fits.append((cost, z, steps, result))
+    _, z, steps, result = min(fits, key=lambda f: f[0])
     # Levenberg-Marquardt stops when the loss stops changing, which along a long, flat
     # valley (correlated parameters) can be short of the minimum: Gauss-Newton steps
     # from there, until the step is a small fraction of the standard errors.

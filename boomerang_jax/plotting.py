@@ -577,38 +577,38 @@ def figure(*args, **kwargs):
     return plt.figure(*args, **kwargs)
 
 
-def plot_fit(track, residuals_m, path, title: str = "") -> Path:
+def plot_fit(track, residuals_m, path, title: str = "", others=None,
+             labels=("track", "fit")) -> Path:  # fmt: skip
     """The fit of a track: plan view (x, y) and side view (distance from the thrower,
     height) of the observed points and the fitted flight at their times, and the
-    residuals (fitted minus observed, m) per coordinate against time."""
+    residuals (fitted minus observed, m) per coordinate against time. ``others``:
+    more flights at the track's times to draw beside them (``{label: (n, 3) positions,
+    m}``); ``labels``: the track's and the fit's."""
     observed = np.asarray(track.positions)
     fitted = observed + np.asarray(residuals_m)
     t = np.asarray(track.times)
     fig, axes = subplots(1, 3, figsize=(15, 4.6))
     plan, side, resid = axes
-    for ax, (a, b), (xl, yl) in (
-        (plan, (observed[:, 0], observed[:, 1]), ("x (m)", "y (m)")),
-        (side, (np.hypot(observed[:, 0], observed[:, 1]), observed[:, 2]),
-         ("horizontal distance from the thrower (m)", "height z (m)")),
-    ):  # fmt: skip
-        ax.plot(a, b, ".", ms=3, color="0.5", label="track")
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.grid(alpha=0.3)
-    plan.plot(fitted[:, 0], fitted[:, 1], "-", color="C3", label="fit")
-    side.plot(np.hypot(fitted[:, 0], fitted[:, 1]), fitted[:, 2], "-", color="C3", label="fit")
+    plan.plot(observed[:, 0], observed[:, 1], ".", ms=3, color="0.5", label=labels[0])
+    side.plot(np.hypot(observed[:, 0], observed[:, 1]), observed[:, 2], ".", ms=3, color="0.5")
+    curves = {**(others or {}), labels[1]: fitted}
+    for k, (label, p) in enumerate(curves.items()):
+        color = "C3" if label == labels[1] else f"C{k}"
+        p = np.asarray(p)
+        plan.plot(p[:, 0], p[:, 1], "-", color=color, label=label)
+        side.plot(np.hypot(p[:, 0], p[:, 1]), p[:, 2], "-", color=color)
     plan.plot([0.0], [0.0], "k^", label="thrower")
     plan.set_aspect("equal", adjustable="datalim")
     plan.legend(loc="best", fontsize=8)
-    plan.set_title("plan view")
-    side.set_title("side view")
+    plan.set(xlabel="x (m)", ylabel="y (m)", title="plan view")
+    side.set(xlabel="horizontal distance from the thrower (m)", ylabel="height z (m)",
+             title="side view")  # fmt: skip
     for k, name in enumerate("xyz"):
         resid.plot(t, residuals_m[:, k], ".", ms=2.5, label=f"{name}")
-    resid.set_xlabel("time since release (s)")
-    resid.set_ylabel("fit minus track (m)")
-    resid.set_title("residuals")
+    resid.set(xlabel="time since release (s)", ylabel="fit minus track (m)", title="residuals")
     resid.legend(loc="best", fontsize=8)
-    resid.grid(alpha=0.3)
+    for ax in axes:
+        ax.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
     return save_figure(fig, path)

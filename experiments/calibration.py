@@ -41,12 +41,7 @@ import numpy as np  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
 from boomerang_jax.fit import FitProblem, fit  # noqa: E402
-from boomerang_jax.plotting import (  # noqa: E402
-    experiment_output_dir,
-    save_figure,
-    subplots,
-    write_json,
-)
+from boomerang_jax.plotting import experiment_output_dir, plot_fit, write_json  # noqa: E402
 from boomerang_jax.track import track_from_arrays  # noqa: E402
 from boomerang_jax.units import DEGREE  # noqa: E402
 
@@ -165,32 +160,13 @@ def wrong_cl0(sport):
 
 
 def plot(track, before, result, path):
-    observed = track.positions
-    fitted = observed + result.residuals_m
-    first = observed + before
-    fig, (plan, side, resid) = subplots(1, 3, figsize=(15, 4.6))
-    for label, p, style in (("time-accurate track (3 cm noise)", observed, "."),
-                            ("averaged, same numbers", first, "-"),
-                            ("averaged, fitted", fitted, "-")):  # fmt: skip
-        kw = dict(ms=2.5, color="0.5") if style == "." else {}
-        plan.plot(p[:, 0], p[:, 1], style, label=label, **kw)
-        side.plot(np.hypot(p[:, 0], p[:, 1]), p[:, 2], style, label=label, **kw)
-    plan.plot([0.0], [0.0], "k^", label="thrower")
-    plan.set_aspect("equal", adjustable="datalim")
-    plan.set(xlabel="x (m)", ylabel="y (m)", title="plan view")
-    side.set(xlabel="horizontal distance from the thrower (m)", ylabel="height z (m)",
-             title="side view")  # fmt: skip
-    plan.legend(fontsize=8, loc="lower left")
-    for k, name in enumerate("xyz"):
-        resid.plot(track.times, result.residuals_m[:, k], ".", ms=2.5, label=name)
-    resid.set(xlabel="time since release (s)", ylabel="averaged fit minus track (m)",
-              title="residual after the fit")  # fmt: skip
-    resid.legend(fontsize=8)
-    for ax in (plan, side, resid):
-        ax.grid(alpha=0.3)
-    fig.suptitle("sport_twoarm, 25 m/s, 10 Hz, 73 deg: the averaged model fitted to the "
-                 "time-accurate model's flight (experiments/calibration.py)")  # fmt: skip
-    return save_figure(fig, path)
+    return plot_fit(
+        track, result.residuals_m, path,
+        title="sport_twoarm, 25 m/s, 10 Hz, 73 deg: the averaged model fitted to the "
+        "time-accurate model's flight (experiments/calibration.py)",
+        others={"averaged, same numbers": track.positions + before},
+        labels=("time-accurate track (3 cm noise)", "averaged, fitted"),
+    )  # fmt: skip
 
 
 def main():
