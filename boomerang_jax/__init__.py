@@ -31,6 +31,7 @@ from . import objectives as objectives  # noqa: E402
 from . import rotations as rotations  # noqa: E402
 from . import theory as theory  # noqa: E402
 from . import units as units  # noqa: E402
+from . import vortex_wake as vortex_wake  # noqa: E402
 from .averaging import Coefficients as Coefficients  # noqa: E402
 from .averaging import averaged_coefficients as averaged_coefficients  # noqa: E402
 from .design import Airfoil as Airfoil  # noqa: E402

@@ -76,6 +76,9 @@ The kinds, in order of what they add:
   masses ``M = diag(128 / (75 pi), 16 / (45 pi), 16 / (45 pi))`` (in the mode signs);
   its steady state is the quasi-steady model. The time constants ``R M_k (L V^-1)_kk``
   are a few milliseconds at boomerang speeds, under a tenth of a revolution.
+- ``"vortex-wake"`` (spin-averaged model only): not an actuator disk but the blades'
+  own prescribed vortex wake, periodic over the revolution
+  (`boomerang_jax.vortex_wake`).
 
 Solving it. The loads depend on the inflow; for the linear BET the normal loads are
 affine in it, ``Q(v) = Q0 - B v``, and the caller supplies ``Q0`` and ``B``. With ``L``
@@ -94,7 +97,10 @@ from jaxtyping import Array, Float
 
 from .validation import DesignError
 
-INFLOW_KINDS = ("none", "uniform", "linear", "pitt-peters", "dynamic-pitt-peters")
+INFLOW_KINDS = (
+    "none", "uniform", "linear", "pitt-peters", "dynamic-pitt-peters", "vortex-wake"
+)  # fmt: skip
+DISK_KINDS = ("uniform", "linear", "pitt-peters")  # the quasi-steady actuator-disk models
 NEWTON_STEPS = 3  # after the closed form: hover and climb converge to rounding
 APPARENT_MASS = (128.0 / (75.0 * math.pi), 16.0 / (45.0 * math.pi), 16.0 / (45.0 * math.pi))
 
@@ -134,6 +140,12 @@ class Inflow(eqx.Module):
     def dynamic(self) -> bool:
         """Whether the inflow is a state (``"dynamic-pitt-peters"``)."""
         return self.kind == "dynamic-pitt-peters"
+
+    @property
+    def prescribed_wake(self) -> bool:
+        """Whether it is the blades' own vortex wake (``"vortex-wake"``,
+        `boomerang_jax.vortex_wake`; the spin-averaged model only)."""
+        return self.kind == "vortex-wake"
 
     @property
     def quasi_steady(self) -> "Inflow":
@@ -177,7 +189,7 @@ def gain_matrix(kind: str, v0, speed_inplane, upflow) -> Float[Array, "3 3"]:
             [zero, zero, 4.0 / ((1.0 + cos_chi) * mass_flow)],
         ]
     else:
-        raise DesignError(f"inflow = {kind!r}; allowed: {', '.join(INFLOW_KINDS[1:])} here")
+        raise DesignError(f"inflow = {kind!r}; allowed: {', '.join(DISK_KINDS)} here")
     return jnp.stack([jnp.stack(r) for r in rows])
 
 

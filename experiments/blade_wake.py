@@ -13,55 +13,19 @@ Flight states, "frozen" as in ``returns.py``: the built-in ``sport_twoarm`` at 2
 the in-plane part of the CG's velocity relative to the air ``V_d = U (cos a, 0,
 -sin a)``, z the spin axis; body azimuth ``psi = omega t``, body-to-disk ``R_z(psi)``.
 
-The vortex model, an unsteady lifting line with a prescribed wake (J. Katz and A.
-Plotkin, *Low-Speed Aerodynamics*, 2nd ed., 2001: ch. 13, the unsteady vortex-ring
-lattice, and the Biot-Savart law of a straight segment; J. G. Leishman, *Principles of
-Helicopter Aerodynamics*, 2nd ed., 2006, ch. 10, prescribed wakes and vortex cores):
-
-1. Bound circulation from Kutta-Joukowski, ``L' = rho Gamma V_n`` along the section
-   normal: ``Gamma = (c / 2) N V_n / (V_n^2 + eps^2)`` (m^2/s), ``N`` the library's
-   section normal load over ``rho c / 2`` (`TimeAccurate.section`), ``eps`` =
-   `GAMMA_EPS` a smoothing of ``1 / V_n`` at the reversed-flow circle (a stated
-   choice: it changes ``Gamma`` only where ``|V_n|`` is under a few m/s, where the
-   section's load is itself small). Gamma's vector is along the mid-chord line
-   ``t x n`` (the library's ``span_dir``), root to tip.
-2. The lattice, on the library's own elements: each blade's straight mid-chord line cut
-   at the cumulative Gauss-Legendre weights (the element widths laid end to end: the
-   element boundaries, contiguous; each element's node, where the library evaluates
-   its load and where the induced velocity is taken, lies inside its panel). Each time
-   step ``dt = (2 pi / omega) / N`` every element sheds a vortex ring between its two
-   boundary points at consecutive steps; the ring of age ``j`` carries the element's
-   ``Gamma`` when its front edge left the blade, and the age-0 ring's front edge is
-   the bound vortex. Shared edges give the trailed (spanwise difference) and shed (time
-   difference) vorticity. Periodic flight: the same revolution's ``Gamma(psi)`` for
-   every past one, `WAKE_REVOLUTIONS` of them.
-3. Prescribed wake, in the air frame: a wake point keeps where it was shed and drifts
-   with the Pitt-Peters revolution-mean ``v0`` along ``-z`` (down through the disk, the
-   sign of `boomerang_jax.inflow`). Relative to the CG now, the point of blade
-   boundary ``p`` shed ``tau`` ago is ``R_z(psi - omega tau) p - (V_d + v0 z) tau``:
-   the time march in closed form.
-4. Induced velocity at each element node from every wake segment and the other blade's
-   bound line (a straight lifting line induces nothing along itself: the own blade's
-   bound segments are left out; ``sport_twoarm``'s blades are straight, swept, without
-   dihedral). Straight segments with the Vatistas ``n = 2`` core (Bagai and Leishman's
-   model, Leishman ch. 10; Scully's is ``n = 1``): the Biot-Savart velocity times
-   ``h^2 / sqrt(r_c^4 + h^4)``, ``h`` the distance from the segment's line, core radius
-   ``r_c`` = `CORE_CHORDS` mean chords (c = planform area / span; 0.1 c is of the
-   order of the young tip-vortex cores Leishman ch. 10 discusses, not fitted to
-   anything; the sensitivity at 0.05 and 0.25 c; held fixed with wake age). The
-   library's convention: ``w = -(u . n)``, down along the section normal. The wake is
-   split four ways (`PARTS`): each blade's own trailed and shed wake, the other blade's
-   bound line and the other blade's wake (the rear blade in the front blade's wake).
-5. ``Gamma`` depends on ``w``, ``w = K Gamma`` over the revolution's samples. The plain
-   fixed-point iteration (``w`` from the current ``Gamma``, ``Gamma`` from the section)
-   diverges here: its map's spectral radius (power iteration, reported) is about 4.8,
-   from saw-tooth-in-time modes at elements whose newest shed vortex lies within a few
-   cores. For the library's linear section ``Gamma`` is affine in ``w``, ``Gamma =
-   Gamma_0 + S w``, so the fixed point is solved directly, ``(1 - S K) Gamma =
-   Gamma_0``: that is (c). As a check, the iteration relaxed by ``1 / (1 + radius)``
-   and started from the Pitt-Peters ``Gamma`` runs until the revolution-mean loads
-   change by under `TOLERANCE` per step; its iterations and its distance from the
-   direct solve are reported.
+The vortex model is the library's prescribed-wake lattice, `boomerang_jax.vortex_wake`
+(its docstring: Kutta-Joukowski circulation smoothed by `GAMMA_EPS`, a vortex ring shed
+by every element every step, the wake convected with the air, Vatistas cores of
+`CORE_CHORDS` mean chords, the direct solve of the circulation), run here at finer
+settings than in flight (`N_AZIMUTH`, `WAKE_REVOLUTIONS`) and on frozen states without
+precession. Here the wake drifts with the Pitt-Peters revolution-mean ``v0``; its
+induced velocity is split four ways (`PARTS`): each blade's own trailed and shed wake,
+the other blade's bound line and the other blade's wake (the rear blade in the front
+blade's wake). As a check on the direct solve, the fixed-point iteration relaxed by
+``1 / (1 + radius)`` (its map's spectral radius, by power iteration) and started from
+the Pitt-Peters ``Gamma`` runs until the revolution-mean loads change by under
+`TOLERANCE` per step; its iterations and its distance from the direct solve are
+reported.
 
 Reported per state: the disk-frame revolution-mean lift ``F_z`` (N), rolling moment
 ``M_x`` and lay-over moment ``M_y`` (N m) with (a) no inflow, (b) Pitt-Peters and (c)
@@ -104,6 +68,17 @@ from boomerang_jax.plotting import (  # noqa: E402
     write_json,
 )
 from boomerang_jax.units import DEGREE  # noqa: E402
+from boomerang_jax.vortex_wake import (  # noqa: E402
+    PARTS,
+    Lattice,
+    lattice,
+    ring_parts,
+    rot_z,
+    segment_velocity,
+)
+
+vw = bj.vortex_wake
+influence_jit = jax.jit(vw.influence, static_argnums=(1, 2))
 
 DESIGN = "sport_twoarm"
 # (label, air speed m/s, spin rad/s, disk incidence deg): module docstring
@@ -124,31 +99,6 @@ MAX_ITERATIONS = 2000  # of the relaxed fixed-point iteration (module docstring,
 GLAUERT_SPIN_FACTORS = (2.0, 4.0)  # the 3 deg state spun 2 and 4 times faster (Glauert check)
 VERDICT_SHARE = 0.10  # "matters": (c) - (b) over 10% of (b) - (a) (the issue's bar)
 MODEL = bj.TimeAccurate(inflow="pitt-peters", pitching_moment=True)
-
-
-# -- Biot-Savart -----------------------------------------------------------------------------
-def segment_velocity(point, start, end, core):
-    """Velocity (m/s) induced at ``point`` by a straight vortex segment from ``start`` to
-    ``end`` of unit circulation (m^2/s; positive by the right-hand rule about
-    ``end - start``), all broadcast, the last axis 3 (m).
-
-    Katz and Plotkin's vector form, ``u = (r1 x r2) / (4 pi |r1 x r2|^2) r0 . (r1 / |r1| -
-    r2 / |r2|)``, ``r0 = end - start``, ``r1 = point - start``, ``r2 = point - end``,
-    times the Vatistas ``n = 2`` core factor ``h^2 / sqrt(r_c^4 + h^4)`` (``h = |r1 x
-    r2| / |r0|``, the distance from the segment's line; ``core`` ``r_c`` in m), which
-    folds into the denominator ``sqrt((r_c^2 |r0|^2)^2 + |r1 x r2|^4)``. Finite on the
-    line (0 there) for ``r_c > 0``; a zero-length segment induces nothing.
-    """
-    r1, r2 = point - start, point - end
-    r0 = end - start
-    cross = jnp.cross(r1, r2)
-    cross_sq = jnp.sum(cross * cross, axis=-1)
-    n1 = jnp.sqrt(jnp.sum(r1 * r1, axis=-1) + 1e-30)
-    n2 = jnp.sqrt(jnp.sum(r2 * r2, axis=-1) + 1e-30)
-    along = jnp.sum(r0 * (r1 / n1[..., None] - r2 / n2[..., None]), axis=-1)
-    length_sq = jnp.sum(r0 * r0, axis=-1)
-    den = jnp.sqrt((core**2 * length_sq) ** 2 + cross_sq**2) + 1e-30
-    return cross * (along / (4.0 * jnp.pi * den))[..., None]
 
 
 def validate_biot_savart() -> dict:
@@ -186,115 +136,6 @@ def validate_biot_savart() -> dict:
         "d_m": d,
         "half_length_m": half,
     }
-
-
-# -- the lattice -----------------------------------------------------------------------------
-class Lattice(eqx.Module):
-    """The lifting lines on the library's elements, body frame from the CG (m):
-    ``bounds`` ``(blades, n + 1, 3)``, each blade's element boundaries (module
-    docstring, 2); ``nodes`` ``(blades * n, 3)`` the element positions; ``normals``
-    ``(blades * n, 3)``; ``chord`` ``(blades * n,)``; ``mean_chord`` (planform area /
-    span, m); ``area_weight`` ``r dr`` of each element's annulus (m^2 per rad of
-    azimuth), the weights of the disk mean."""
-
-    bounds: jnp.ndarray
-    nodes: jnp.ndarray
-    normals: jnp.ndarray
-    chord: jnp.ndarray
-    mean_chord: float
-    area_weight: jnp.ndarray
-
-
-def lattice(design, n_per_blade: int) -> Lattice:
-    """`Lattice` of ``design`` with ``n_per_blade`` elements per blade."""
-    elements = design.elements(n_per_blade)
-    frames = bj.geometry.blade_frames(design.planform, design.handedness)
-    cg = design.mass_properties().cg
-    cuts = jnp.concatenate([jnp.zeros((elements.width.shape[0], 1)),
-                            jnp.cumsum(elements.width, axis=1)], axis=1)  # fmt: skip
-    bounds = frames.root + cuts[..., None] * frames.along - cg
-    radii = jnp.linalg.norm(bounds[..., :2], axis=-1)
-    node_r = jnp.linalg.norm(elements.position[..., :2], axis=-1)
-    planform = design.planform
-    return Lattice(
-        bounds=bounds,
-        nodes=elements.position.reshape(-1, 3),
-        normals=elements.normal.reshape(-1, 3),
-        chord=elements.chord.reshape(-1),
-        mean_chord=float(design.planform_area() / jnp.sum(planform.span)),
-        area_weight=(node_r * jnp.abs(jnp.diff(radii, axis=1))).reshape(-1),
-    )
-
-
-def rot_z(angle):
-    """``R_z(angle)``, broadcast over ``angle`` (rad): ``(..., 3, 3)``."""
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack([jnp.stack([c, -s, zero], -1), jnp.stack([s, c, zero], -1),
-                      jnp.stack([zero, zero, one], -1)], -2)  # fmt: skip
-
-
-PARTS = ("own trailed", "own shed", "other bound", "other wake")
-
-
-def ring_parts(target, normal, wake, same, core):
-    """The downwash (m/s, ``-(u . n)``) at ``target`` ``(n, 3)`` (normals ``(n, 3)``) from
-    unit circulation of every wake ring, split by `PARTS` ``(4, n, J, m)``: the ring of
-    age ``j`` of source element ``f`` has the corners ``a, b`` (its front edge, root to
-    tip) at ``wake[j]`` and ``c, d`` at ``wake[j + 1]`` (``wake`` ``(J + 1, blades, n_b +
-    1, 3)``, m). Trailed: the edges ``b c`` and ``d a``; shed: ``a b`` and ``c d``, less
-    the age-0 ``a b``, the bound line, which counts for the other blade only (``same``
-    ``(n, m)``, 1 where target and source are on one blade; module docstring, 4)."""
-    m = (wake.shape[2] - 1) * wake.shape[1]
-    flat = lambda x: x.reshape(x.shape[0], m, 3)[None]  # noqa: E731
-    a, b = flat(wake[:-1, :, :-1]), flat(wake[:-1, :, 1:])  # (1, J, m, 3)
-    c, d = flat(wake[1:, :, 1:]), flat(wake[1:, :, :-1])
-    p = target[:, None, None]
-
-    def down(u):
-        return -jnp.einsum("ejfa,ea->ejf", u, normal)
-
-    trailed = down(segment_velocity(p, b, c, core) + segment_velocity(p, d, a, core))
-    front = down(segment_velocity(p, a, b, core))
-    bound = jnp.zeros_like(front).at[:, 0].set(front[:, 0])
-    shed = front - bound + down(segment_velocity(p, c, d, core))
-    same = same[:, None]
-    return jnp.stack([same * trailed, same * shed, (1 - same) * bound,
-                      (1 - same) * (trailed + shed)])  # fmt: skip
-
-
-def influence(lat: Lattice, n_azimuth: int, revolutions: int, spin, recession, core):
-    """The wake's influence matrices ``K`` ``(4, N, n, N, n)`` (1/m: m/s of ``w`` per
-    m^2/s of ``Gamma``), one per `PARTS`: ``w[k, e] = sum K[:, k, e, m, f] Gamma[m, f]``
-    is the induced velocity down along element ``e``'s normal at azimuth sample ``k``
-    from element ``f``'s rings shed at azimuth sample ``m``, every past revolution
-    folded in (module docstring, 2-4).
-
-    ``spin`` omega (rad/s), ``recession`` the velocity of the wake relative to the CG,
-    disk frame, ``-(V_d + v0 z)`` (m/s), ``core`` r_c (m).
-    """
-    blades, cuts = lat.bounds.shape[0], lat.bounds.shape[1]
-    n = blades * (cuts - 1)
-    ages = jnp.arange(n_azimuth * revolutions + 1)
-    dt = 2 * jnp.pi / (n_azimuth * spin)
-    blade_of = jnp.repeat(jnp.arange(blades), cuts - 1)
-    same = (blade_of[:, None] == blade_of[None, :]).astype(float)
-
-    def row(k):
-        psi = 2 * jnp.pi * k / n_azimuth
-        # shed tau = j dt ago: R_z(psi - omega tau) p - (V_d + v0 z) tau (module docstring)
-        wake = jnp.einsum("jab,lib->jlia", rot_z(psi - 2 * jnp.pi * ages / n_azimuth),
-                          lat.bounds) + (ages * dt)[:, None, None, None] * recession  # fmt: skip
-        rot = rot_z(psi)
-        w = ring_parts(lat.nodes @ rot.T, lat.normals @ rot.T, wake, same, core)
-        w = w.reshape(4, n, revolutions, n_azimuth, n).sum(axis=2)  # by the age mod N
-        # the ring of age j carries Gamma at sample m = k - j (mod N)
-        return w[:, :, (k - jnp.arange(n_azimuth)) % n_azimuth, :]
-
-    return jnp.moveaxis(jax.lax.map(row, jnp.arange(n_azimuth)), 0, 1)
-
-
-influence_jit = jax.jit(influence, static_argnums=(1, 2))
 
 
 # -- the library's loads -----------------------------------------------------------------------
@@ -341,10 +182,8 @@ def loads_with(params, psi, v_n, v_z, induced):
 
 
 def circulation(chord, v_n, normal, eps=GAMMA_EPS):
-    """Kutta-Joukowski ``Gamma = (c / 2) N V_n / (V_n^2 + eps^2)`` (m^2/s; module
-    docstring, 1): ``chord`` c (m), ``v_n`` (m/s), ``normal`` N over ``rho c / 2``
-    (m^2/s^2), ``eps`` (m/s)."""
-    return 0.5 * chord * normal * v_n / (v_n**2 + eps**2)
+    """`boomerang_jax.vortex_wake.circulation` with this script's ``eps``."""
+    return vw.circulation(chord, v_n, normal, eps)
 
 
 def mean_loads(force, moment) -> np.ndarray:
@@ -441,7 +280,7 @@ def solve_state(design, state, n_azimuth=N_AZIMUTH, revolutions=WAKE_REVOLUTIONS
                            for k in range(n_azimuth)])  # fmt: skip
     v0_pp = float(np.mean(per_sample[:, 0]))
     recession = -(disk_velocity(speed, incidence) + jnp.array([0.0, 0.0, v0_pp]))
-    core = core_chords * lat.mean_chord
+    core = core_chords * float(lat.mean_chord)
     parts = np.asarray(influence_jit(lat, n_azimuth, revolutions, spin, recession, core))
     n_el = w_pp.shape[1]
     size = n_azimuth * n_el

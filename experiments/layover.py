@@ -22,7 +22,10 @@ stall, drag to 90 deg, reversed flow; time-accurate only, the averaged model's a
 are exact for the linear section alone), with reversed flow ``"mirrored"`` (the
 default) and ``"separated"`` (`boomerang_jax.aero.stall_sectional_loads`), and 5 deg
 of dihedral on every blade on top
-of Pitt-Peters + C_m (an illustration of the geometry variable, not a design's value).
+of Pitt-Peters + C_m (an illustration of the geometry variable, not a design's value);
+last, the blades' own prescribed vortex wake in place of an actuator disk
+(`boomerang_jax.vortex_wake`, ``vortex-wake``, with and without C_m; averaged model
+only, its default lattice settings).
 
 For each: out distance, apex, flight time, landing distance from the thrower, whether
 a return leg exists, closest approach on it, final inclination; the figure
@@ -65,6 +68,8 @@ SECTION_ROWS = {
         inflow="pitt-peters", pitching_moment=True, stall=True, reversed_flow="separated"
     ),
     "pitt-peters + C_m + dihedral": dict(inflow="pitt-peters", pitching_moment=True),
+    "vortex-wake": dict(inflow="vortex-wake"),
+    "vortex-wake + C_m": dict(inflow="vortex-wake", pitching_moment=True),
 }
 DIHEDRAL = 5.0 * DEGREE  # the dihedral row's coning of every blade (an illustration)
 STYLES = {"time-accurate": "-", "averaged": "--"}
@@ -72,7 +77,8 @@ COLOURS = {
     "none (3d)": "0.5", "none": "k", "uniform": "C0", "linear": "C1", "pitt-peters": "C3",
     "none + C_m": "C2", "pitt-peters + C_m": "C4", "pitt-peters + C_m + stall": "C5",
     "pitt-peters + C_m + dihedral": "C6", "dynamic-pitt-peters": "C8",
-    "pitt-peters + C_m + stall, separated": "C9",
+    "pitt-peters + C_m + stall, separated": "C9", "vortex-wake": "C7",
+    "vortex-wake + C_m": "y",
 }  # fmt: skip
 
 
@@ -168,6 +174,8 @@ def main():
                 keywords = model_keywords(label)
                 if model == "averaged" and (keywords.get("stall") or "dynamic" in label):
                     continue  # the averaged model has no stall and no inflow states
+                if model == "time-accurate" and label.startswith("vortex-wake"):
+                    continue  # the prescribed wake is periodic: the averaged model only
                 if keywords.get("stall") and not float(design.airfoil.cl_max) > 0:
                     continue  # the V's design file gives no C_l,max
                 r, s = fly(design, throw, model, label)

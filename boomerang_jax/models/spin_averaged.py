@@ -19,17 +19,36 @@ averaged landing point within 20% of the flight's size of the time-accurate one 
 Simulator, has the misclassification counts).
 """
 
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from .. import rotations
-from ..averaging import DiskGeometry, disk_geometry, element_moments, loads_from_moments
+from ..aero import assemble, linear_pitching_moment, sectional_loads
+from ..averaging import (
+    DiskGeometry,
+    DiskLoads,
+    disk_geometry,
+    element_moments,
+    loads_from_moments,
+)
 from ..inflow import ActuatorDisk, Inflow, actuator_disk, as_inflow, quasi_steady
 from ..status import Status
 from ..throw import tip_speed_ratio
 from ..validation import DesignError
+from ..vortex_wake import (
+    Lattice,
+    VortexWake,
+    circulation,
+    influence,
+    lattice,
+    sample_azimuths,
+    wake_circulation,
+)
+from ..vortex_wake import rot_z as rotations_z
 from .base import AbstractFlightModel, Attitude, FlightParameters, SolverDefaults
 
 AVERAGING_MIN_CHI = 0.17  # tip-speed ratio omega R / |v_air| along the flight
@@ -66,25 +85,16 @@ def _precession_rate(d3, d3_dot):
     )
 
 
-def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_momentum, density,
-                             pitching: bool = False):  # fmt: skip
-    """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
-    moment drives.
+def precessing(loads, spin_momentum):
+    """The loads ``loads(rate)`` (a `DiskLoads` of the transverse rate ``(w1, w2)``,
+    rad/s) of a disk precessing at the rate its own moment drives.
 
     A precessing disk turns about an in-plane axis at ``w = d3 x d(d3)/dt``, and that
     rate changes the loads (aerodynamic damping of the precession). ``w`` and the
     precession are found together: with ``M_perp(w) ~ M_perp(0) + J w`` (J by
     forward-mode autodiff), ``w = S M_perp(w) / (I33 omega)`` (``S`` turns d1 into d2)
-    is a 2x2 linear solve. ``spin_momentum``: ``I33 omega`` (kg m^2/s); ``pitching``:
-    with the section pitching moment.
+    is a 2x2 linear solve. ``spin_momentum``: ``I33 omega`` (kg m^2/s).
     """
-    moments = element_moments(geometry, speed, spin, pitching)  # the costly, rate-free part
-
-    def loads(rate):
-        return loads_from_moments(
-            geometry, moments, upflow, density, rate, speed_inplane=speed, omega=spin
-        )
-
     moment_0, linear = jax.linearize(lambda rate: loads(rate).moment[:2], jnp.zeros(2))
     jacobian = jax.vmap(linear, out_axes=1)(jnp.eye(2))
     # (I33 omega 1 - S J) w = S M_perp(0) with S = [[0, -1], [1, 0]], by Cramer's rule.
@@ -97,6 +107,22 @@ def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_m
     return loads(rate)
 
 
+def precession_coupled_loads(geometry: DiskGeometry, speed, upflow, spin, spin_momentum, density,
+                             pitching: bool = False):  # fmt: skip
+    """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
+    moment drives (`precessing`), exact for the linear section; ``spin_momentum``:
+    ``I33 omega`` (kg m^2/s); ``pitching``: with the section pitching moment.
+    """
+    moments = element_moments(geometry, speed, spin, pitching)  # the costly, rate-free part
+
+    def loads(rate):
+        return loads_from_moments(
+            geometry, moments, upflow, density, rate, speed_inplane=speed, omega=spin
+        )
+
+    return precessing(loads, spin_momentum)
+
+
 def _solve2(a, b):
     """``a^-1 b`` for a 2x2 ``a`` (Cramer's rule); ``b`` a vector or a matrix."""
     det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
@@ -106,14 +132,18 @@ def _solve2(a, b):
 
 class AveragedLoadData(eqx.Module):
     """The spin-averaged model's load data: the per-element constants of the revolution
-    average and the disk the blades sweep (for the inflow)."""
+    average and the disk the blades sweep (for the inflow); with the vortex wake, the
+    time-accurate model's element data (``blades``, its `BladeLoadData`) and the
+    `boomerang_jax.vortex_wake.Lattice`."""
 
     geometry: DiskGeometry
     disk: ActuatorDisk
+    blades: Any = None
+    lattice: Lattice | None = None
 
 
 def inflow_coupled_loads(data: AveragedLoadData, kind, speed, upflow, spin, spin_momentum,
-                         density, pitching: bool = False):  # fmt: skip
+                         density, pitching: bool = False, with_inflow: bool = False):  # fmt: skip
     """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
     moment drives, in the quasi-steady inflow ``kind`` (`boomerang_jax.inflow`) its own
     lift drives, the inflow frozen over the revolution.
@@ -124,7 +154,7 @@ def inflow_coupled_loads(data: AveragedLoadData, kind, speed, upflow, spin, spin
     `precession_coupled_loads`): one linearisation gives both. The precession
     ``I33 omega w = S M_perp(w, v)`` makes ``w`` affine in ``v``; substituted, the
     inflow's loads are ``Q0 - B v`` and `boomerang_jax.inflow.quasi_steady` solves for
-    ``v``.
+    ``v``. With ``with_inflow``, returns the loads and ``v = [v0, vc, vs]`` (m/s).
     """
     g, radius = data.geometry, data.disk.radius
     moments = element_moments(g, speed, spin, pitching)
@@ -149,7 +179,89 @@ def inflow_coupled_loads(data: AveragedLoadData, kind, speed, upflow, spin, spin
     loads_0 = select @ (base + jacobian[:, :2] @ rate_0)
     stiffness = -select @ (jacobian[:, :2] @ rate_per_inflow + jacobian[:, 2:])
     inflow = quasi_steady(kind, loads_0, stiffness, speed, upflow, density, data.disk)
-    return loads(rate_0 + rate_per_inflow @ inflow, inflow)
+    averaged = loads(rate_0 + rate_per_inflow @ inflow, inflow)
+    return (averaged, inflow) if with_inflow else averaged
+
+
+def onset_samples(matrices, vel_b, omega_b):
+    """`boomerang_jax.aero.onset` at many samples: ``V_n, V_z`` ``(N, n)`` (m/s) from
+    body velocities and rates ``(N, 3)``."""
+    both = jnp.einsum("xne,ke->xkn", matrices.onset, jnp.concatenate([vel_b, omega_b], -1))
+    return both[0], both[1]
+
+
+def quadrature_loads(blades, psi, v_disk, omega_disk, induced, density, abs_eps,
+                     pitching: bool = False) -> DiskLoads:  # fmt: skip
+    """Revolution-mean loads (disk frame, N and N m about the CG) by quadrature over the
+    body azimuths ``psi`` ``(N,)`` (rad, evenly spaced over a revolution), with an
+    induced velocity ``induced`` ``(N, n)`` (m/s, down along each element's normal) at
+    each sample: the time-accurate model's instantaneous loads (the linear section,
+    `boomerang_jax.aero.sectional_loads`, and with ``pitching`` its pitching moment) in
+    the disk frame's CG velocity relative to the air ``v_disk`` and angular velocity
+    ``omega_disk`` ``(w1, w2, omega)``, averaged. ``blades``: the time-accurate model's
+    `BladeLoadData`. The trapezoidal rule on a periodic integrand: the error falls with
+    ``N`` as fast as the integrand is smooth (``|V_n|`` has kinks, blade-vortex passages
+    spikes)."""
+    m, foil = blades.matrices, blades.airfoil
+    rot = rotations_z(psi)  # body to disk
+    vel_b = jnp.einsum("kba,b->ka", rot, v_disk)
+    omega_b = jnp.einsum("kba,b->ka", rot, omega_disk)
+    v_n, v_z = onset_samples(m, vel_b, omega_b)
+    upflow = v_z - induced
+    normal, inplane = sectional_loads(foil, v_n, upflow, m.twist, abs_eps)
+    force, moment = jax.vmap(lambda a, b: assemble(m, a, b, density))(normal, inplane)
+    if pitching:
+        pm = linear_pitching_moment(foil, v_n, upflow, m.twist, abs_eps)
+        moment = moment + (density * blades.pitch_scale * pm) @ blades.span_dir
+    count = psi.shape[0]
+    return DiskLoads(
+        force=jnp.einsum("kab,kb->a", rot, force) / count,
+        moment=jnp.einsum("kab,kb->a", rot, moment) / count,
+    )
+
+
+def vortex_wake_loads(data: AveragedLoadData, settings: VortexWake, speed, upflow, spin,
+                      spin_momentum, density, abs_eps, pitching: bool = False):  # fmt: skip
+    """Revolution-averaged loads (disk frame) of a disk precessing at the rate its own
+    moment drives (`precessing`), in the induced velocity of its own prescribed vortex
+    wake (`boomerang_jax.vortex_wake`), by quadrature over the lattice's azimuth samples
+    (`quadrature_loads`).
+
+    The wake drifts down with momentum theory's ``v0`` (``"uniform"``, from the exact
+    averages, `inflow_coupled_loads`); its geometry is frozen over the revolution and
+    independent of the precession rate, whose effect on each element's upflow the
+    circulation and the loads keep.
+    """
+    blades, lat, n_az = data.blades, data.lattice, settings.n_azimuth
+    _, mean_inflow = inflow_coupled_loads(
+        data, "uniform", speed, upflow, spin, spin_momentum, density, pitching, with_inflow=True
+    )
+    v_disk = jnp.stack([speed, 0.0 * speed, -upflow])
+    recession = -(v_disk + jnp.stack([0.0, 0.0, mean_inflow[0]]))
+    core = settings.core_chords * lat.mean_chord
+    n = lat.chord.shape[0]
+    kernel = influence(lat, n_az, settings.revolutions, spin, recession, core)
+    kernel = kernel.sum(axis=0).reshape(n_az * n, n_az * n)
+    psi = sample_azimuths(n_az, spin)
+    rot = rotations_z(psi)
+    vel_b = jnp.einsum("kba,b->ka", rot, v_disk)
+    m, foil, eps = blades.matrices, blades.airfoil, settings.gamma_eps
+
+    def loads(rate):
+        omega_disk = jnp.stack([rate[0], rate[1], spin])
+        omega_b = jnp.einsum("kba,b->ka", rot, omega_disk)
+        v_n, v_z = onset_samples(m, vel_b, omega_b)
+        # Gamma(w) = Gamma_0 + S w: the linear section's normal load is affine in V_z
+        normal_0, _ = sectional_loads(foil, v_n, v_z, m.twist, abs_eps)
+        normal_1, _ = sectional_loads(foil, v_n, v_z - 1.0, m.twist, abs_eps)
+        gamma_0 = circulation(lat.chord, v_n, normal_0, eps).reshape(-1)
+        slope = circulation(lat.chord, v_n, normal_1 - normal_0, eps).reshape(-1)
+        gamma = wake_circulation(kernel, gamma_0, slope)
+        induced = (kernel @ gamma).reshape(n_az, n)
+        return quadrature_loads(blades, psi, v_disk, omega_disk, induced, density, abs_eps,
+                                pitching)  # fmt: skip
+
+    return precessing(loads, spin_momentum)
 
 
 def _grid_derivative(values, times):
@@ -196,13 +308,16 @@ class SpinAveraged(AbstractFlightModel):
 
     Physics switches, off by default: ``inflow`` (quasi-steady kinds only, frozen over
     the revolution: `inflow_coupled_loads`) and ``pitching_moment``, both with exact
-    revolution averages; ``stall`` is refused (the averages are exact for the linear
-    section only: fly it with the time-accurate model)."""
+    revolution averages; ``inflow="vortex-wake"``, the blades' own prescribed wake
+    (`vortex_wake_loads`, settings ``vortex_wake``), averaged by quadrature over the
+    lattice's azimuth samples; ``stall`` is refused (the averages are exact for the
+    linear section only: fly it with the time-accurate model)."""
 
     min_spin: float = eqx.field(static=True, default=5.0)
     inflow: Inflow = eqx.field(static=True, converter=as_inflow, default=Inflow())
     pitching_moment: bool = eqx.field(static=True, default=False)
     stall: bool = eqx.field(static=True, default=False)
+    vortex_wake: VortexWake = eqx.field(static=True, default=VortexWake())
 
     name = "averaged"
     resolves_spin = False
@@ -223,8 +338,16 @@ class SpinAveraged(AbstractFlightModel):
     defaults = SolverDefaults(2000, 401, 1e-3, 8, unrolled=False, adjoint="checkpointed")
 
     def load_data(self, design, n_per_blade: int) -> AveragedLoadData:
+        geometry = disk_geometry(design.elements(n_per_blade), design.airfoil)
+        if not self.inflow.prescribed_wake:
+            return AveragedLoadData(geometry, actuator_disk(design))
+        from .time_accurate import TimeAccurate
+
         return AveragedLoadData(
-            disk_geometry(design.elements(n_per_blade), design.airfoil), actuator_disk(design)
+            geometry,
+            actuator_disk(design),
+            blades=TimeAccurate().load_data(design, n_per_blade),
+            lattice=lattice(design, n_per_blade),
         )
 
     def initial_state(self, throw) -> GyroState:
@@ -244,7 +367,12 @@ class SpinAveraged(AbstractFlightModel):
         d1, d2, d3, speed, upflow = disk_frame(y.axis, y.velocity - p.wind.at(y.position[2]))
         spin_inertia = p.inertia[2, 2]
         h = spin_inertia * y.spin
-        if self.inflow.active:
+        if self.inflow.prescribed_wake:
+            averaged = vortex_wake_loads(
+                p.loads, self.vortex_wake, speed, upflow, y.spin, h, p.air_density, p.abs_eps,
+                self.pitching_moment,
+            )  # fmt: skip
+        elif self.inflow.active:
             averaged = inflow_coupled_loads(
                 p.loads, self.inflow.kind, speed, upflow, y.spin, h, p.air_density,
                 self.pitching_moment,

@@ -96,6 +96,11 @@ class TimeAccurate(AbstractFlightModel):
     defaults = SolverDefaults(16384, 4001, 1e-4, 48, unrolled=True, adjoint="replay")
 
     def __check_init__(self):
+        if self.inflow.prescribed_wake:
+            raise DesignError(
+                "inflow = 'vortex-wake' needs the averaged model: its wake is periodic over a "
+                "revolution frozen in the flight state (use --model averaged, or pitt-peters)"
+            )
         if self.reversed_flow not in REVERSED_FLOW:
             raise DesignError(
                 f"reversed_flow = {self.reversed_flow!r}; allowed: {', '.join(REVERSED_FLOW)}"
