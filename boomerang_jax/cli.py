@@ -482,6 +482,52 @@ def _free_space(args, design, throw):
     return DesignSpace(tuple(variables), design, throw), tuple(alignment)
 
 
+def _track_starts(items, throw, n_tracks):
+    """Each track's starting `Throw` from ``--track-start K:NAME=VALUE,...`` (release
+    numbers only, in the variable's default unit), or None where none is given."""
+    import equinox as eqx
+
+    from .parameters import THROW_NUMBERS, VARIABLES, WIND_NUMBERS, _units, validated
+    from .validation import DesignError
+
+    if not items:
+        return None
+    throws = [throw] * n_tracks
+    for item in items:
+        index, colon, settings = item.partition(":")
+        try:
+            k = int(index)
+        except ValueError:
+            k = 0
+        if not colon or not 1 <= k <= n_tracks:
+            raise DesignError(
+                f"--track-start {item!r}: give K:NAME=VALUE with K a track number, 1 to {n_tracks}"
+            )
+        for part in filter(None, (p.strip() for p in settings.split(","))):
+            name, _, text = part.partition("=")
+            if name not in THROW_NUMBERS + WIND_NUMBERS:
+                raise DesignError(
+                    f"--track-start {item!r}: {name!r} is not a release number; allowed: "
+                    f"{', '.join(THROW_NUMBERS + WIND_NUMBERS)} (design numbers are shared "
+                    "by every track: set them in the design file)"
+                )
+            try:
+                value = float(text)
+            except ValueError:
+                raise DesignError(
+                    f"--track-start {item!r}: {name} = {text!r} is not a number"
+                ) from None
+            units = _units(VARIABLES[name])
+            value *= units[next(iter(units))]
+            t = throws[k - 1]
+            if name in WIND_NUMBERS:
+                wind = t.wind.velocity.at[WIND_NUMBERS.index(name)].set(value)
+                throws[k - 1] = eqx.tree_at(lambda w: w.wind.velocity, t, wind)
+            else:
+                throws[k - 1] = eqx.tree_at(lambda w, n=name: getattr(w, n), t, value)
+    return [validated(t) for t in throws]
+
+
 def _fit(args) -> int:
     from pathlib import Path
 
@@ -499,6 +545,7 @@ def _fit(args) -> int:
     design = load_design(args.design, args.coefficient_set)
     throw = _throw_from_args(args, design)
     space, alignment = _free_space(args, design, throw)
+    throws = _track_starts(args.track_start, throw, len(tracks))
     options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol,
                                 **_air_and_gravity(args))  # fmt: skip
     sources = ", ".join(t.source for t in tracks)
@@ -509,7 +556,8 @@ def _fit(args) -> int:
         print(f"boomerang fit: {points} points of {sources}, free {free}{shared} ({args.model});"
               " compiling and fitting...", file=sys.stderr, flush=True)  # fmt: skip
     result = fit(space, tracks, options, alignment=alignment, loss=args.loss,
-                 starts=args.starts, seed=args.seed, progress=not args.quiet)  # fmt: skip
+                 starts=args.starts, seed=args.seed, progress=not args.quiet,
+                 throws=throws)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     record = {"tracks": [str(p) for p in args.tracks], "points": [t.n for t in tracks],
               "model": args.model, **result.as_dict()}  # fmt: skip
@@ -562,7 +610,9 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_argument(
             "--inflow", choices=INFLOW_KINDS, default="none",
             help="induced inflow through the disk (boomerang_jax.inflow; default none, the "
-            "paper's BET: pair it with a 3D-fitted airfoil set, the others with a 2D one)",
+            "paper's BET: pair it with a 3D-fitted airfoil set, the others with a 2D one); "
+            "vortex-wake: the blades' own prescribed vortex wake (boomerang_jax.vortex_wake; "
+            "--model averaged only, about a minute a flight)",
         )  # fmt: skip
         command.add_argument(
             "--pitching-moment", action="store_true",
@@ -654,6 +704,12 @@ def build_parser() -> argparse.ArgumentParser:
         f"{SCREEN_KEPT} (default 0: one fit from the given throw)",
     )  # fmt: skip
     fitting.add_argument("--seed", type=int, default=0, help="multi-start screen seed")
+    fitting.add_argument(
+        "--track-start", action="append", default=[], metavar="K:NAME=VALUE[,NAME=VALUE]",
+        help="the starting release numbers of track K (1-based, in the order given), in "
+        "the variable's unit (deg for angles, SI otherwise), e.g. 2:speed=27,inclination=72; "
+        "repeat for more tracks (default: every track starts from the throw options)",
+    )  # fmt: skip
     fitting.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
     fitting.add_argument("--out", default="out/fit", help="output folder")
     fitting.add_argument("--json", action="store_true", help="print fit.json to stdout")

@@ -5,7 +5,7 @@ The free numbers are a `boomerang_jax.DesignSpace`'s variables (design numbers s
 ``cl0`` or ``mass``, and release numbers such as ``speed`` or ``inclination``), each
 inside its bounds. The residuals are the simulated CG position at the track's times
 minus the observed one, per coordinate, over the point's ``sigma`` (unit weights where
-the track gives none):
+the track gives none; a ground track's heights weigh 0 and count as no residual):
 
     r_3i+k = (p_k(t_i; theta) - x_ik) / sigma_i,        minimise  sum r^2 / 2.
 
@@ -26,7 +26,7 @@ numbers shared and the release numbers per track.
 What comes out (`FitResult`), at the optimum ``theta*`` with ``J = dr/dtheta``:
 
 - the Gauss-Newton covariance ``C = s^2 (J^T J)^-1``, scaled by the residual variance
-  ``s^2 = |r|^2 / (m - p)`` (m residuals, p parameters), the standard errors
+  ``s^2 = |r|^2 / (m - p)`` (m observed coordinates, p parameters), the standard errors
   ``sqrt(diag C)`` and the correlation matrix;
 - identifiability: the singular values of ``J`` with its columns in units of each
   parameter's bound width; a right-singular direction whose 1-sigma uncertainty
@@ -57,6 +57,7 @@ GRID_PER_FRAME = 4  # save points per track frame interval
 MAX_SAVE_SPACING_S = 0.01  # ... and at most this far apart (s)
 POLISH_STEPS = 5  # Gauss-Newton steps after Levenberg-Marquardt, at most
 POLISH_TOLERANCE = 0.01  # ... until every step is under this share of its standard error
+POLISH_HALVINGS = 4  # halvings of a Gauss-Newton step that raises the cost, then refused
 SINGULAR_FLOOR = 1e-12  # singular values below this share of the largest: a blind direction
 TAIL_S = 0.5  # simulated past the track's last time (s)
 #: Robust losses' tuning constants (in sigmas), each 95% asymptotically efficient at the
@@ -188,9 +189,10 @@ class FitProblem(eqx.Module):
            alignment=(), loss: str = "squared") -> "FitProblem":  # fmt: skip
         tracks = [tracks] if isinstance(tracks, Track) else list(tracks)
         data = tuple(
-            (jnp.asarray(t.times), jnp.asarray(t.positions), jnp.asarray(_weights(t))[:, None])
+            (jnp.asarray(t.times), jnp.asarray(np.nan_to_num(t.positions)),
+             jnp.asarray(_weights(t)))
             for t in tracks
-        )
+        )  # fmt: skip
         layout = Layout.of(space, len(tracks), len(alignment))
         return cls(space, tuple(alignment), layout, data, simulation_options(tracks, options),
                    loss)  # fmt: skip
@@ -246,8 +248,9 @@ class FitResult(eqx.Module):
     cannot determine; RMS position residual (m); iterations and whether the solver
     converged (false also where a number ends at a bound: ``at_bounds`` names them);
     the fitted design and the first track's throw (``throws``: every track's); the
-    residuals per point (m, ``(n, 3)``, the tracks one after the other, their sizes in
-    ``track_points``); the start's values (``initial``) and the ``loss``."""
+    residuals per point (m, ``(n, 3)``, NaN for a ground track's heights; the tracks one
+    after the other, their sizes in ``track_points``); the start's values
+    (``initial``) and the ``loss``."""
 
     names: tuple[str, ...] = eqx.field(static=True)
     units: tuple[str, ...] = eqx.field(static=True)
@@ -297,7 +300,11 @@ class FitResult(eqx.Module):
 
 
 def _weights(track: Track) -> np.ndarray:
-    return 1.0 / track.sigma if track.has_sigma else np.ones(track.n)
+    """Each coordinate's weight ``(n, 3)``: 1 / sigma (or 1), and 0 for the heights a
+    ground track does not have."""
+    per_point = 1.0 / track.sigma if track.has_sigma else np.ones(track.n)
+    observed = np.array([c in track.axes for c in "xyz"], dtype=float)
+    return per_point[:, None] * observed
 
 
 @eqx.filter_jit
@@ -361,6 +368,40 @@ def _start(problem: FitProblem, throws) -> np.ndarray:
     shared = np.asarray(per_track[0])[list(layout.shared)]
     own = [np.asarray(z)[list(layout.own)] for z in per_track]
     return np.concatenate([shared, *own, np.tile(np.asarray(align), layout.n_tracks)])
+
+
+def gauss_newton_polish(evaluate, z):
+    """Gauss-Newton steps from ``z``, until each step is under `POLISH_TOLERANCE` of its
+    standard error (at most `POLISH_STEPS`). Levenberg-Marquardt stops when the loss
+    stops changing, which along a long, flat valley (correlated parameters) can be
+    short of the minimum. A step that raises the cost, or reaches a point where
+    ``evaluate`` fails, is halved, and refused after `POLISH_HALVINGS` halvings.
+
+    ``evaluate(z)`` gives ``(z, r, J)`` (residuals and their Jacobian) or None where
+    they are not finite. Returns the last point evaluated with finite numbers (None if
+    there is none) and whether the polish converged there.
+    """
+    last = evaluate(z)
+    for i in range(POLISH_STEPS + 1):
+        if last is None:
+            return None, False
+        z, r, jac_z = last
+        step, *_ = np.linalg.lstsq(jac_z, -r, rcond=None)
+        variance = float(r @ r) / max(r.size - z.size, 1)
+        spread = np.sqrt(variance * np.diag(np.linalg.pinv(jac_z.T @ jac_z)))
+        if np.all(np.abs(step) <= POLISH_TOLERANCE * spread + 1e-10):
+            return last, True
+        if i == POLISH_STEPS:
+            break
+        for _ in range(POLISH_HALVINGS + 1):
+            trial = evaluate(np.clip(z + step, -Z_LIMIT, Z_LIMIT))
+            if trial is not None and float(trial[1] @ trial[1]) <= float(r @ r):
+                break
+            step = 0.5 * step
+        else:
+            break
+        last = trial
+    return last, False
 
 
 def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
@@ -444,23 +485,12 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
         say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {steps} steps")
         fits.append((cost, z, steps, result))
     _, z, steps, result = min(fits, key=lambda f: f[0])
-    # Levenberg-Marquardt stops when the loss stops changing, which along a long, flat
-    # valley (correlated parameters) can be short of the minimum: Gauss-Newton steps
-    # from there, until the step is a small fraction of the standard errors.
-    last = None  # the last point with finite residuals and Jacobian
-    polished = False
-    for _ in range(POLISH_STEPS + 1):
+
+    def evaluate(z):
         r, jac_z = (np.asarray(a) for a in _residuals_and_jacobian(problem, jnp.asarray(z)))
-        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(jac_z))):
-            break
-        last = (z, r, jac_z)
-        step, *_ = np.linalg.lstsq(jac_z, -r, rcond=None)
-        variance = float(r @ r) / max(r.size - z.size, 1)
-        spread = np.sqrt(variance * np.diag(np.linalg.pinv(jac_z.T @ jac_z)))
-        polished = bool(np.all(np.abs(step) <= POLISH_TOLERANCE * spread + 1e-10))
-        if polished:
-            break
-        z = np.clip(z + step, -Z_LIMIT, Z_LIMIT)
+        return (z, r, jac_z) if np.all(np.isfinite(r)) and np.all(np.isfinite(jac_z)) else None
+
+    last, polished = gauss_newton_polish(evaluate, z)
     if last is None:
         raise FitError(
             f"{', '.join(t.source for t in tracks)}: the simulated positions or their "
@@ -479,7 +509,8 @@ def _result(problem, tracks, z, r, jac_z, steps, result, polished, z_start) -> F
     values = lower + width * sigmoid
     at_bounds = np.minimum(sigmoid, 1.0 - sigmoid) < AT_BOUND
     jac = jac_z / (width * sigmoid * (1.0 - sigmoid))  # dr/dtheta
-    m, p = jac.shape
+    weights = np.concatenate([np.asarray(w) for _, _, w in problem.data])
+    m, p = int(np.count_nonzero(weights)), jac.shape[1]  # a ground track has no heights
     variance = float(r @ r) / max(m - p, 1)
     scaled = jac * width  # columns per bound width
     _, singular, directions = np.linalg.svd(scaled, full_matrices=False)
@@ -507,8 +538,8 @@ def _result(problem, tracks, z, r, jac_z, steps, result, polished, z_start) -> F
     scales = layout.joint([v.scale for v in space.variables], [v.scale for v in alignment])
     units = np.array([v.unit for v in space.variables], dtype=object)
     flights = problem.flights(z)
-    weights = np.concatenate([np.asarray(w) for _, _, w in problem.data])
-    point_residual = r.reshape(-1, 3) / weights
+    seen = weights > 0
+    point_residual = np.where(seen, r.reshape(-1, 3) / np.where(seen, weights, 1.0), np.nan)
     return FitResult(
         names=names,
         units=tuple(layout.joint(units, np.array([v.unit for v in alignment], dtype=object))),
@@ -518,7 +549,7 @@ def _result(problem, tracks, z, r, jac_z, steps, result, polished, z_start) -> F
         singular_values=singular,
         unidentified=tuple(unidentified),
         identifiable=identifiable,
-        rms_residual_m=float(np.sqrt(np.mean(np.sum(point_residual**2, axis=1)))),
+        rms_residual_m=float(np.sqrt(np.mean(np.nansum(point_residual**2, axis=1)))),
         iterations=int(steps),
         converged=bool(result == optx.RESULTS.successful) and polished and not at_bounds.any(),
         design=flights[0][0],

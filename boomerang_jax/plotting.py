@@ -601,9 +601,10 @@ def plot_fit(track, residuals_m, path, title: str = "", others=None,
     plan.set_aspect("equal", adjustable="datalim")
     plan.legend(loc="best", fontsize=8)
     plan.set(xlabel="x (m)", ylabel="y (m)", title="plan view")
+    ground = getattr(track, "ground", False)
     side.set(xlabel="horizontal distance from the thrower (m)", ylabel="height z (m)",
-             title="side view")  # fmt: skip
-    for k, name in enumerate("xyz"):
+             title="side view" + (" (a ground track: no heights)" if ground else ""))  # fmt: skip
+    for k, name in enumerate(getattr(track, "axes", "xyz")):
         resid.plot(t, residuals_m[:, k], ".", ms=2.5, label=f"{name}")
     resid.set(xlabel="time since release (s)", ylabel="fit minus track (m)", title="residuals")
     resid.legend(loc="best", fontsize=8)

@@ -7,7 +7,10 @@ coordinate of that point.
 
 Files:
 
-- **CSV**: a header row naming the columns ``t``, ``x``, ``y``, ``z`` and optionally
+A *ground track* has no ``z`` (a camera looking down, or a ground survey): its fit uses
+the horizontal positions alone.
+
+- **CSV**: a header row naming the columns ``t``, ``x``, ``y``, optionally ``z`` and
   ``sigma``, in any order, each optionally with its unit in brackets or parentheses
   (``t [s]``, ``x (m)``); any other unit, or any other column, is refused. A frame the
   tracker lost may be left out, or written with ``x``, ``y`` and ``z`` all empty; a
@@ -47,19 +50,27 @@ class TrackError(DesignError):
 
 class Track(eqx.Module):
     """An observed (or synthetic) flight track: ``times`` (s, increasing), ``positions``
-    (m, earth frame, ``(n, 3)``), ``sigma`` (m, per point; NaN where the file gave none),
-    the file or description it came from, and how many lost frames it left out. The
-    arrays are NumPy float64 (data, kept at full precision whatever JAX's default)."""
+    (m, earth frame, ``(n, 3)``; a ground track's ``z`` is NaN), ``sigma`` (m, per point;
+    NaN where the file gave none), the file or description it came from, how many lost
+    frames it left out, and the coordinates it observes, ``axes``: ``"xyz"``, or
+    ``"xy"`` for a ground track. The arrays are NumPy float64 (data, kept at full
+    precision whatever JAX's default)."""
 
     times: np.ndarray
     positions: np.ndarray
     sigma: np.ndarray
     source: str = eqx.field(static=True, default="")
     missing: int = eqx.field(static=True, default=0)
+    axes: str = eqx.field(static=True, default="xyz")
 
     @property
     def n(self) -> int:
         return int(self.times.shape[0])
+
+    @property
+    def ground(self) -> bool:
+        """Whether it is a ground track (no heights)."""
+        return self.axes == "xy"
 
     @property
     def has_sigma(self) -> bool:
@@ -67,17 +78,19 @@ class Track(eqx.Module):
 
 
 def track_from_arrays(times, positions, sigma=None, source: str = "track", missing: int = 0):
-    """A validated `Track` from arrays: ``times`` (n,) s, ``positions`` (n, 3) m,
-    ``sigma`` (n,) m or a scalar or None."""
+    """A validated `Track` from arrays: ``times`` (n,) s, ``positions`` (n, 3) m, or
+    (n, 2) for a ground track, ``sigma`` (n,) m or a scalar or None."""
     t = np.asarray(times, dtype=float)
     p = np.asarray(positions, dtype=float)
-    if t.ndim != 1 or p.shape != (t.shape[0], 3):
+    if t.ndim != 1 or p.ndim != 2 or p.shape[0] != t.shape[0] or p.shape[1] not in (2, 3):
         raise TrackError(
-            f"{source}: times must be (n,) and positions (n, 3); got {t.shape} and {p.shape}"
+            f"{source}: times must be (n,) and positions (n, 3), or (n, 2) for a ground "
+            f"track; got {t.shape} and {p.shape}"
         )
+    axes = "xyz"[: p.shape[1]]
     if t.shape[0] < MIN_POINTS:
         raise TrackError(f"{source}: {t.shape[0]} points; a track needs at least {MIN_POINTS}")
-    for name, values in (("t", t), ("x", p[:, 0]), ("y", p[:, 1]), ("z", p[:, 2])):
+    for name, values in (("t", t), *((c, p[:, k]) for k, c in enumerate(axes))):
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             raise TrackError(
@@ -101,7 +114,9 @@ def track_from_arrays(times, positions, sigma=None, source: str = "track", missi
                 f"{source}: sigma = {s[bad[0]]:g} m at point {bad[0] + 1}; it must be a finite "
                 "number > 0"
             )
-    return Track(t, p, s, source, missing)
+    if axes == "xy":
+        p = np.concatenate([p, np.full((p.shape[0], 1), np.nan)], axis=1)
+    return Track(t, p, s, source, missing, axes)
 
 
 def _number(text: str, where: str, column: str) -> float:
@@ -134,10 +149,11 @@ def _columns(header: list[str], source: str) -> dict[str, int]:
         if name in index:
             raise TrackError(f"{source}: column {name!r} appears twice")
         index[name] = i
-    absent = [c for c in COLUMNS[:4] if c not in index]
+    absent = [c for c in COLUMNS[:3] if c not in index]
     if absent:
         raise TrackError(
-            f"{source}: no column {', '.join(absent)}; a track has t, x, y, z (optional sigma)"
+            f"{source}: no column {', '.join(absent)}; a track has t, x, y, and z unless it "
+            "is a ground track (optional sigma)"
         )
     return index
 
@@ -149,22 +165,23 @@ def _read_csv(path: Path) -> Track:
     if not rows:
         raise TrackError(f"{source}: the file is empty; a track has a header t, x, y, z")
     index = _columns(rows[0], source)
+    axes = "xyz" if "z" in index else "xy"
     times, positions, sigmas, missing = [], [], [], 0
     for line, row in enumerate(rows[1:], start=2):
         where = f"{source}, row {line}"
         if len(row) != len(rows[0]):
             raise TrackError(f"{where}: {len(row)} fields; the header has {len(rows[0])}")
         cells = {name: row[i].strip() for name, i in index.items()}
-        xyz = [cells[c] for c in "xyz"]
+        xyz = [cells[c] for c in axes]
         if not cells["t"]:
             raise TrackError(f"{where}: t is empty; every row needs its time")
         if all(not c for c in xyz):
             missing += 1  # a frame the tracker lost
             continue
         if any(not c for c in xyz):
-            raise TrackError(f"{where}: some of x, y, z are empty; give all three or none")
+            raise TrackError(f"{where}: some of {', '.join(axes)} are empty; give all or none")
         times.append(_number(cells["t"], where, "t"))
-        positions.append([_number(c, where, name) for c, name in zip(xyz, "xyz", strict=True)])
+        positions.append([_number(c, where, name) for c, name in zip(xyz, axes, strict=True)])
         if "sigma" in cells:
             sigmas.append(_number(cells["sigma"], where, "sigma") if cells["sigma"] else np.nan)
     sigma = np.asarray(sigmas) if "sigma" in index else None
@@ -172,7 +189,7 @@ def _read_csv(path: Path) -> Track:
         raise TrackError(f"{source}: sigma is given for some points only; give it for all")
     if sigma is not None and np.all(np.isnan(sigma)):
         sigma = None
-    positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+    positions = np.asarray(positions, dtype=float).reshape(-1, len(axes))
     return track_from_arrays(times, positions, sigma, source, missing)
 
 
@@ -195,9 +212,13 @@ def _read_json(path: Path) -> Track:
             f"{source}: unknown field {unknown[0]!r}; allowed: {', '.join(COLUMNS)} "
             "(t in s, the others in m)"
         )
-    absent = [c for c in COLUMNS[:4] if c not in data]
+    absent = [c for c in COLUMNS[:3] if c not in data]
     if absent:
-        raise TrackError(f"{source}: no field {', '.join(absent)}; a track has t, x, y, z")
+        raise TrackError(
+            f"{source}: no field {', '.join(absent)}; a track has t, x, y, and z unless it "
+            "is a ground track"
+        )
+    axes = "xyz" if "z" in data else "xy"
     lengths = {k: len(v) if isinstance(v, list) else -1 for k, v in data.items()}
     if -1 in lengths.values() or len(set(lengths.values())) != 1:
         raise TrackError(f"{source}: t, x, y, z (and sigma) must be lists of one length")
@@ -212,14 +233,14 @@ def _read_json(path: Path) -> Track:
 
     times, positions, sigmas, missing = [], [], [], 0
     for i in range(lengths["t"]):
-        t, xyz = value("t", i), [value(c, i) for c in "xyz"]
+        t, xyz = value("t", i), [value(c, i) for c in axes]
         if t is None:
             raise TrackError(f"{source}: t is null at point {i + 1}; every point needs its time")
         if all(c is None for c in xyz):
             missing += 1
             continue
         if any(c is None for c in xyz):
-            raise TrackError(f"{source}: some of x, y, z are null at point {i + 1}")
+            raise TrackError(f"{source}: some of {', '.join(axes)} are null at point {i + 1}")
         times.append(t)
         positions.append(xyz)
         if "sigma" in data:
@@ -229,7 +250,7 @@ def _read_json(path: Path) -> Track:
         if any(s is None for s in sigmas):
             raise TrackError(f"{source}: sigma is null for some points; give it for all")
         sigma = np.asarray(sigmas)
-    positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+    positions = np.asarray(positions, dtype=float).reshape(-1, len(axes))
     return track_from_arrays(times, positions, sigma, source, missing)
 
 
@@ -252,8 +273,9 @@ def write_track_csv(track: Track, path) -> Path:
     """Write ``track`` as a CSV track file (header ``t [s], x [m], y [m], z [m]`` and
     ``sigma [m]`` where the track has it); written to a temporary file, then renamed."""
     path = Path(path)
-    header = ["t [s]", "x [m]", "y [m]", "z [m]"] + (["sigma [m]"] if track.has_sigma else [])
-    columns = [np.asarray(track.times), *np.asarray(track.positions).T]
+    header = ["t [s]"] + [f"{c} [m]" for c in track.axes]
+    header += ["sigma [m]"] if track.has_sigma else []
+    columns = [np.asarray(track.times), *np.asarray(track.positions)[:, : len(track.axes)].T]
     if track.has_sigma:
         columns.append(np.asarray(track.sigma))
     temporary = path.with_name(path.name + ".partial")

@@ -69,6 +69,21 @@ def test_the_fit_recovers_the_throw_and_the_section_within_three_standard_errors
     np.testing.assert_allclose(np.diag(fitted.correlation), 1.0, rtol=1e-9)
 
 
+@pytest.mark.slow
+def test_a_ground_track_fits_with_the_horizontal_positions_alone(space, observed, fitted):
+    """The same track without its heights: the fit still recovers the numbers within 3
+    standard errors, each error at least the full track's, and the residual is the
+    noise of two coordinates; the heights are no residuals (NaN)."""
+    ground = track_from_arrays(observed.times, observed.positions[:, :2], 0.03, "ground")
+    result = fit(space, ground, bj.SimulationOptions(model=MODEL))
+    assert result.converged
+    truth = np.array([TRUTH[n] for n in result.names])
+    assert np.all(np.abs((result.values - truth) / result.std_errors) < 3.0)
+    assert np.all(result.std_errors >= fitted.std_errors * (1 - 1e-6))
+    assert abs(result.rms_residual_m / (np.sqrt(2) * 0.03) - 1) < 0.1
+    assert np.all(np.isnan(result.residuals_m[:, 2]))
+
+
 def test_the_forward_mode_jacobian_is_the_finite_difference(space, observed, fitted):
     problem = FitProblem.of(space, observed, bj.SimulationOptions(model=MODEL))
     z = space.unconstrained(jnp.asarray([TRUTH["speed"], TRUTH["inclination"] * DEGREE,
@@ -139,9 +154,10 @@ def test_boomerang_fit_writes_a_design_that_flies(tmp_path, capsys):
     out = tmp_path / "fit"
     argv = ["fit", str(track), *throw_args, "--speed-mph", "52", "--inclination-deg", "71",
             "--free", "speed,inclination=60:85", "--out", str(out), "--json",
-            "--quiet"]  # fmt: skip
+            "--quiet", "--track-start", "1:speed=23.5"]  # fmt: skip
     assert main(argv) == 0
     record = json.loads(capsys.readouterr().out)
+    assert record["initial"]["speed"] == pytest.approx(23.5)  # --track-start over --speed-mph
     for key in ("parameters", "std_errors", "correlation", "rms_residual_m", "iterations",
                 "converged", "identifiable"):  # fmt: skip
         assert key in record
@@ -164,6 +180,18 @@ def test_boomerang_fit_refuses_bad_requests_in_one_line(tmp_path, capsys):
     }
     for (flag, value), expected in cases.items():
         assert main(["fit", str(track), flag, value, "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert expected in err and err.count("\n") == 1, err
+    starts = {
+        "3:speed=20": "a track number, 1 to 1",
+        "speed=20": "a track number",
+        "1:cl0=0.5": "'cl0' is not a release number",
+        "1:speed=fast": "speed = 'fast' is not a number",
+        "1:speed=-5": "speed",
+    }
+    for value, expected in starts.items():
+        argv = ["fit", str(track), "--free", "speed", "--track-start", value]
+        assert main(argv + ["--out", str(tmp_path / "o")]) == 2
         err = capsys.readouterr().err
         assert expected in err and err.count("\n") == 1, err
     assert main(["fit", str(track), str(tmp_path / "none.csv"), "--free", "speed"]) == 2
@@ -305,3 +333,29 @@ def test_a_start_at_the_edge_of_the_box_ends_on_a_bound_and_multi_start_recovers
     multi = fit(space, observed, bj.SimulationOptions(model=MODEL), starts=16, seed=0)
     assert multi.converged and not multi.at_bounds
     assert np.all(np.abs(multi.values - fitted.values) < 0.01 * fitted.std_errors)
+
+
+def test_gauss_newton_polish_halves_a_step_that_raises_the_cost():
+    """``r = (atan z, 0.1)`` from z = 3: the full Gauss-Newton step lands at z = -9.5,
+    where the cost is higher; halved twice it descends, and the polish converges to the
+    minimum z = 0. Where no step gives finite numbers, the start is kept, unpolished."""
+    from boomerang_jax.fit import gauss_newton_polish
+
+    seen = []
+
+    def evaluate(z):
+        z = np.asarray(z, dtype=float)
+        seen.append(float(z[0]))
+        r = np.array([np.arctan(z[0]), 0.1])
+        return z, r, np.array([[1.0 / (1.0 + z[0] ** 2)], [0.0]])
+
+    (z, _, _), polished = gauss_newton_polish(evaluate, np.array([3.0]))
+    assert seen[1] == pytest.approx(3.0 - 10.0 * np.arctan(3.0))  # the full step, refused
+    assert np.arctan(abs(seen[1])) > np.arctan(3.0)
+    assert polished and abs(z[0]) < 1e-8
+
+    def failing(z):
+        return evaluate(z) if float(np.asarray(z)[0]) == 3.0 else None
+
+    (z, _, _), polished = gauss_newton_polish(failing, np.array([3.0]))
+    assert z[0] == 3.0 and not polished

@@ -87,6 +87,24 @@ def test_csv_and_json_tracks_read_back_exactly(flights, tmp_path):
         np.testing.assert_array_equal(other.times, track.times)
 
 
+def test_a_track_without_z_is_a_ground_track(tmp_path):
+    """No z column (CSV) or field (JSON): a ground track, its heights NaN; it writes
+    back without z and reads back equal."""
+    path = tmp_path / "ground.csv"
+    path.write_text(_csv(["t", "x", "y"], [r[:3] for r in _rows()]))
+    track = load_track(path)
+    assert track.ground and track.axes == "xy" and track.n == 8
+    assert np.all(np.isnan(track.positions[:, 2]))
+    np.testing.assert_allclose(track.positions[:, :2], [[k, 2 * k] for k in range(8)])
+    again = load_track(write_track_csv(track, tmp_path / "again.csv"))
+    assert again.ground
+    np.testing.assert_array_equal(again.positions[:, :2], track.positions[:, :2])
+    (tmp_path / "ground.json").write_text(
+        json.dumps({k: v for k, v in GOOD_COLUMNS.items() if k != "z"})
+    )
+    assert load_track(tmp_path / "ground.json").ground
+
+
 def _rows(n=8, overrides=None):
     """``n`` good rows t, x, y, z; ``overrides`` ``{(row, column): text}``."""
     rows = [[f"{0.1 * k:g}", f"{k:g}", f"{2 * k:g}", "1.5"] for k in range(n)]
@@ -121,9 +139,9 @@ BAD_CSV = {
     "column": (_csv(["t", "x", "y", "height"], _rows()), "'height' is not a track column"),
     "feet": (_csv(["t", "x [ft]", "y", "z"], _rows()), "must be in m"),
     "milliseconds": (_csv(["t (ms)", "x", "y", "z"], _rows()), "t must be in s"),
-    "no z": (_csv(["t", "x", "y"], [r[:3] for r in _rows()]), "no column z"),
+    "no y": (_csv(["t", "x", "z"], [r[:2] + r[3:] for r in _rows()]), "no column y"),
     "twice": (_csv(["t", "x", "x", "z"], _rows()), "appears twice"),
-    "partial": (_csv(HEADER, _rows(8, {(2, 2): ""})), "give all three or none"),
+    "partial": (_csv(HEADER, _rows(8, {(2, 2): ""})), "give all or none"),
     "no time": (_csv(HEADER, _rows(8, {(2, 0): ""})), "t is empty"),
     "short row": (_csv(HEADER, _rows()) + "0.9,1\n", "2 fields; the header has 4"),
     "empty": ("", "the file is empty"),
@@ -181,7 +199,7 @@ def test_files_that_are_not_tracks_are_refused(tmp_path):
         with pytest.raises(TrackError, match=expected):
             load_track(tmp_path / name)
     with pytest.raises(TrackError, match="positions"):
-        track_from_arrays(np.arange(6.0), np.zeros((6, 2)))
+        track_from_arrays(np.arange(6.0), np.zeros((6, 4)))
 
 
 @pytest.mark.slow
