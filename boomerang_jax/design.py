@@ -47,6 +47,14 @@ class Airfoil(eqx.Module):
     normal to the flow (default 1.98, the 2D flat plate: S. F. Hoerner, *Fluid-Dynamic
     Drag*, 1965, Ch. 3); ``cm0`` and ``cm_alpha`` (per rad), the pitching moment about
     the quarter chord, nose-up positive.
+
+    ``inflow_gain`` (default 1) is not a section number: it multiplies the actuator-disk
+    inflow models' gain (`boomerang_jax.inflow`, ``rho A v = kappa L V^-1 Q``), an
+    empirical correction of the kind of a rotor's induced-power factor (J. G. Leishman,
+    *Principles of Helicopter Aerodynamics*, 2nd ed., 2006, ch. 3), kept with the
+    aerodynamic numbers so that a design file carries it and a fit can free it. In
+    edgewise flight, a boomerang's, the induced velocity is ``kappa`` times momentum
+    theory's (``sqrt(kappa)`` in hover); the prescribed vortex wake does not use it.
     """
 
     cl0: Float[Array, ""] = eqx.field(converter=_scalar)
@@ -60,6 +68,7 @@ class Airfoil(eqx.Module):
     cd90: Float[Array, ""] = eqx.field(converter=_scalar, default=1.98)
     cm0: Float[Array, ""] = eqx.field(converter=_scalar, default=0.0)
     cm_alpha: Float[Array, ""] = eqx.field(converter=_scalar, default=0.0)
+    inflow_gain: Float[Array, ""] = eqx.field(converter=_scalar, default=1.0)
 
     def __check_init__(self):
         check_range("airfoil.cl0", self.cl0, low=-2.0, high=2.0)
@@ -74,6 +83,7 @@ class Airfoil(eqx.Module):
             low_open=False, **_DEG,
         )  # fmt: skip
         check_range("airfoil.cd90", self.cd90, low=0.5, high=3.0)
+        check_range("airfoil.inflow_gain", self.inflow_gain, low=0.0, high=5.0)
         check_range("airfoil.cm0", self.cm0, low=-0.5, high=0.5)
         check_range("airfoil.cm_alpha", self.cm_alpha, low=-2.0, high=2.0, unit="/rad")
 

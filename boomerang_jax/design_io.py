@@ -47,6 +47,7 @@ AIRFOIL_FIELDS = {
     "cd90": ("dimensionless", 1.98),
     "cm0": ("dimensionless", 0.0),
     "cm_alpha": ("per_radian", 0.0),
+    "inflow_gain": ("dimensionless", 1.0),
 }
 REFERENCE_FIELDS = {"chord": ("length", None), "radius": ("length", None), "area": ("area", None)}
 # A field is (dimension, default) for a single number, or (dimension, default, shapes)

@@ -106,10 +106,18 @@ APPARENT_MASS = (128.0 / (75.0 * math.pi), 16.0 / (45.0 * math.pi), 16.0 / (45.0
 
 
 class ActuatorDisk(eqx.Module):
-    """The disk the blades sweep: tip radius about the CG (m) and area ``pi R^2`` (m^2)."""
+    """The disk the blades sweep: tip radius about the CG (m), area ``pi R^2`` (m^2), and
+    the design's inflow gain ``kappa`` (`boomerang_jax.Airfoil.inflow_gain`), which
+    multiplies the gain ``L V^-1``: the momentum balance sees the area over ``kappa``."""
 
     radius: Float[Array, ""]
     area: Float[Array, ""]
+    gain: Float[Array, ""] = 1.0
+
+    @property
+    def momentum_area(self) -> Float[Array, ""]:
+        """``A / kappa`` (m^2), the area the momentum balance uses."""
+        return self.area / self.gain
 
 
 def actuator_disk(design) -> ActuatorDisk:
@@ -120,7 +128,7 @@ def actuator_disk(design) -> ActuatorDisk:
     tips = blade_tips(design.planform, design.handedness)
     cg = design.mass_properties().cg
     radius = jnp.max(jnp.linalg.norm(tips - cg[:2], axis=-1))
-    return ActuatorDisk(radius=radius, area=jnp.pi * radius**2)
+    return ActuatorDisk(radius=radius, area=jnp.pi * radius**2, gain=design.airfoil.inflow_gain)
 
 
 class Inflow(eqx.Module):
@@ -228,7 +236,7 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
         disk: `ActuatorDisk`.
     """
     kind = Inflow(kind).quasi_steady.kind
-    rho_a = density * disk.area
+    rho_a = density * disk.momentum_area
     args = (loads_0, stiffness, speed_inplane, upflow, rho_a)
     q0, b, speed, up, ra = jax.lax.stop_gradient(args)
     eye = jnp.eye(3)
@@ -268,6 +276,6 @@ def dynamic_rate(loads, v, speed_inplane, upflow, density, disk):
     """``dv/dt`` (m/s^2) of the dynamic Pitt-Peters inflow ``v = [v0, vc, vs]`` under the
     loads ``Q = [T, M_c / R, M_s / R]`` (N): ``rho A R M dv/dt = Q - rho A (L V^-1)^-1 v``
     (module docstring)."""
-    rho_a = density * disk.area
+    rho_a = density * disk.momentum_area
     gain = gain_matrix("pitt-peters", v[0], speed_inplane, upflow)
     return (loads - rho_a * _solve3(gain, v)) / (rho_a * disk.radius * jnp.asarray(APPARENT_MASS))

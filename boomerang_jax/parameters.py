@@ -54,6 +54,7 @@ BLADE_NUMBERS = (
 _BLADE_ANGLES = ("sweep", "arm_angle", "twist", "dihedral")
 AIRFOIL_NUMBERS = (
     "cl0", "cl_alpha", "cd0", "cd_alpha2", "thickness_ratio", "cl_max", "cm0", "cm_alpha",
+    "inflow_gain",
 )  # fmt: skip
 THROW_NUMBERS = (
     "speed", "spin", "inclination", "elevation", "aim", "angle_of_attack", "release_height",
@@ -76,6 +77,7 @@ VARIABLES = {
     "cl_max": "dimensionless",
     "cm0": "dimensionless",
     "cm_alpha": "per_radian",
+    "inflow_gain": "dimensionless",
     "camber": "dimensionless",
     "density": "density",
     "mass": "mass",

@@ -84,6 +84,19 @@ def test_a_ground_track_fits_with_the_horizontal_positions_alone(space, observed
     assert np.all(np.isnan(result.residuals_m[:, 2]))
 
 
+@pytest.mark.slow
+def test_the_inflow_gain_is_recovered_beside_the_speed(sport, observed):
+    """The track was flown with the inflow gain 1; started at 1.6 (and 1 m/s slow), the
+    fit brings both back within 3 standard errors."""
+    start = eqx.tree_at(lambda d: d.airfoil.inflow_gain, sport, jnp.asarray(1.6))
+    variables = (bj.Variable("inflow_gain", 0.3, 3.0), bj.Variable("speed", 15.0, 35.0, "m/s"))
+    space = bj.DesignSpace(variables, start, _throw(24.0, 73.0))
+    result = fit(space, observed, bj.SimulationOptions(model=MODEL))
+    assert result.converged
+    z = (result.values - np.array([1.0, 25.0])) / result.std_errors
+    assert np.all(np.abs(z) < 3.0), z
+
+
 def test_the_forward_mode_jacobian_is_the_finite_difference(space, observed, fitted):
     problem = FitProblem.of(space, observed, bj.SimulationOptions(model=MODEL))
     z = space.unconstrained(jnp.asarray([TRUTH["speed"], TRUTH["inclination"] * DEGREE,

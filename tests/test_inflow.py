@@ -50,6 +50,25 @@ def test_edgewise_flight_tends_to_glauert_high_speed_limit():
         assert abs(v0 / limit - 1.0) < 2.0 * (limit / speed) ** 2
 
 
+def test_the_inflow_gain_scales_momentum_theory():
+    """``kappa`` multiplies the gain: hover ``sqrt(kappa) v_h``, edgewise ``kappa`` times
+    the ungained value, and 1 leaves it bitwise equal."""
+    for kappa in (0.5, 2.4):
+        disk = inf.ActuatorDisk(radius=DISK.radius, area=DISK.area, gain=jnp.asarray(kappa))
+        hover = inf.quasi_steady("uniform", jnp.array([4.0, 0.0, 0.0]), jnp.zeros((3, 3)), 0.0,
+                                 0.0, RHO, disk)  # fmt: skip
+        np.testing.assert_allclose(hover[0], math.sqrt(kappa * 4.0 / (2 * RHO_A)), rtol=1e-12)
+        fast = inf.quasi_steady("uniform", jnp.array([4.0, 0.0, 0.0]), jnp.zeros((3, 3)), 100.0,
+                                0.0, RHO, disk)  # fmt: skip
+        np.testing.assert_allclose(fast[0], kappa * uniform(4.0, 100.0, 0.0)[0], rtol=1e-6)
+    one = inf.ActuatorDisk(radius=DISK.radius, area=DISK.area, gain=jnp.asarray(1.0))
+    loads, b = jnp.array([4.0, 0.3, -0.2]), 0.1 * jnp.eye(3)
+    np.testing.assert_array_equal(
+        inf.quasi_steady("pitt-peters", loads, b, 20.0, 1.0, RHO, one),
+        inf.quasi_steady("pitt-peters", loads, b, 20.0, 1.0, RHO, DISK),
+    )
+
+
 def test_the_loads_response_enters_the_balance():
     """With lift ``Q0 - B v`` the solution balances the thrust it leaves."""
     v0 = float(uniform(4.0, 25.0, 1.0, stiffness=2.0)[0])
