@@ -54,7 +54,9 @@ class Airfoil(eqx.Module):
     *Principles of Helicopter Aerodynamics*, 2nd ed., 2006, ch. 3), kept with the
     aerodynamic numbers so that a design file carries it and a fit can free it. In
     edgewise flight, a boomerang's, the induced velocity is ``kappa`` times momentum
-    theory's (``sqrt(kappa)`` in hover); the prescribed vortex wake does not use it.
+    theory's (``sqrt(kappa)`` in hover). The prescribed vortex wake takes its induced
+    velocity from its own lattice; only its wake's drift, momentum theory's ``v0``, sees
+    ``kappa``.
     """
 
     cl0: Float[Array, ""] = eqx.field(converter=_scalar)

@@ -66,7 +66,9 @@ class VortexWake(eqx.Module):
     steps per revolution (the azimuth samples of the revolution average),
     ``revolutions`` of wake kept, the vortex core radius in mean chords
     ``core_chords``, and the smoothing ``gamma_eps`` (m/s) of ``1 / V_n`` in
-    Kutta-Joukowski."""
+    Kutta-Joukowski. Below about 96 samples a revolution the lay-over moment is not
+    converged and, in flight, rough enough in the state to exhaust the solver's steps
+    (README, Induced flow, The blades' own wake in flight)."""
 
     n_azimuth: int = eqx.field(static=True, default=96)
     revolutions: int = eqx.field(static=True, default=1)

@@ -14,7 +14,10 @@ with the induced-inflow flight models (`boomerang_jax.inflow`), each a row:
   pitching moment, the linear section;
 - ``averaged, pitt-peters + C_m``: the same physics in the spin-averaged model;
 - ``time-accurate, pitt-peters + C_m + stall``: with the section beyond linear
-  (`boomerang_jax.aero.stall_sectional_loads`, reversed flow ``"mirrored"``).
+  (`boomerang_jax.aero.stall_sectional_loads`, reversed flow ``"mirrored"``);
+- ``averaged, vortex-wake + C_m``: the blades' own prescribed vortex wake
+  (`boomerang_jax.vortex_wake`) in place of the actuator disk, on the 9 throws of
+  `VORTEX_SUBSET` (elevation 5 deg; a flight costs about a minute here).
 
 Also, to attribute what the section beyond linear changes: the revolution-mean loads
 at the release (the time-accurate model's instantaneous loads averaged over 720 body
@@ -68,12 +71,17 @@ ROWS = {
     "time-accurate, pitt-peters + C_m + stall": bj.TimeAccurate(
         inflow="pitt-peters", pitching_moment=True, stall=True
     ),
+    "averaged, vortex-wake + C_m": bj.SpinAveraged(inflow="vortex-wake", pitching_moment=True),
 }
+# The rows flown on part of the grid only: inclination and angle of attack (deg) at one
+# elevation (deg).
+VORTEX_SUBSET = ((70.0, 75.0, 80.0), (5.0,), (0.0, 3.0, 6.0))
+SUBSET_ROWS = {"averaged, vortex-wake + C_m": VORTEX_SUBSET}
 
 
-def grid():
+def grid(axes=(INCLINATION_DEG, ELEVATION_DEG, ANGLE_OF_ATTACK_DEG)):
     """The throws as ``(n, 3)`` degrees: inclination, elevation, angle of attack."""
-    return np.array(list(itertools.product(INCLINATION_DEG, ELEVATION_DEG, ANGLE_OF_ATTACK_DEG)))
+    return np.array(list(itertools.product(*axes)))
 
 
 @eqx.filter_jit
@@ -187,8 +195,6 @@ def release_loads(design, model, n_azimuth: int = 720) -> dict:
 def main():
     out = experiment_output_dir("returns", __doc__.splitlines()[0])
     design = bj.load_design("sport_twoarm")
-    throws = grid()
-    angles = jnp.asarray(throws * DEGREE)
     loads = {
         label: release_loads(design, model)
         for label, model in ROWS.items()
@@ -204,6 +210,8 @@ def main():
     results = {}
     for label, model in ROWS.items():
         start = time.perf_counter()
+        throws = grid(*[SUBSET_ROWS[label]] if label in SUBSET_ROWS else [])
+        angles = jnp.asarray(throws * DEGREE)
         flights = fly_all(design, angles, bj.SimulationOptions(model=model))
         jax.block_until_ready(flights.position)
         rows = outcomes(flights)

@@ -194,3 +194,24 @@ def test_vortex_wake_is_refused_where_it_does_not_apply():
         vw.VortexWake(n_azimuth=2)
     with pytest.raises(DesignError, match="core_chords"):
         vw.VortexWake(core_chords=-0.1)
+
+
+@pytest.mark.slow
+def test_a_flight_in_the_wake_has_the_finite_difference_gradient(sport):
+    """d(position x at 1 s, farthest distance) / d(speed) of the first second of the
+    73 deg throw in the vortex wake (the default 96 samples a revolution, 3 elements a
+    blade): reverse mode against central differences. (Coarser lattices make the field
+    rough enough that the flight runs out of steps: 24 and 48 samples did.)"""
+    model = bj.SpinAveraged(inflow="vortex-wake", pitching_moment=True)
+    options = bj.SimulationOptions(model=model, n_per_blade=3, t_max=1.0)
+
+    def outcome(speed):
+        throw = bj.Throw(speed=speed, spin=SPIN, inclination=73 * math.pi / 180,
+                         release_height=1.5)  # fmt: skip
+        flight = bj.simulate(sport, throw, options)
+        return jnp.stack([flight.end_position[0], flight.max_distance])
+
+    grad = np.asarray(jax.jit(jax.jacrev(outcome))(jnp.asarray(SPEED)))
+    f, h = jax.jit(outcome), 1e-3
+    fd = (np.asarray(f(jnp.asarray(SPEED + h))) - np.asarray(f(jnp.asarray(SPEED - h)))) / (2 * h)
+    np.testing.assert_allclose(grad, fd, rtol=2e-3)

@@ -45,10 +45,10 @@ from ..vortex_wake import (
     circulation,
     influence,
     lattice,
+    rot_z,
     sample_azimuths,
     wake_circulation,
 )
-from ..vortex_wake import rot_z as rotations_z
 from .base import AbstractFlightModel, Attitude, FlightParameters, SolverDefaults
 
 AVERAGING_MIN_CHI = 0.17  # tip-speed ratio omega R / |v_air| along the flight
@@ -203,7 +203,7 @@ def quadrature_loads(blades, psi, v_disk, omega_disk, induced, density, abs_eps,
     ``N`` as fast as the integrand is smooth (``|V_n|`` has kinks, blade-vortex passages
     spikes)."""
     m, foil = blades.matrices, blades.airfoil
-    rot = rotations_z(psi)  # body to disk
+    rot = rot_z(psi)  # body to disk
     vel_b = jnp.einsum("kba,b->ka", rot, v_disk)
     omega_b = jnp.einsum("kba,b->ka", rot, omega_disk)
     v_n, v_z = onset_samples(m, vel_b, omega_b)
@@ -243,7 +243,7 @@ def vortex_wake_loads(data: AveragedLoadData, settings: VortexWake, speed, upflo
     kernel = influence(lat, n_az, settings.revolutions, spin, recession, core)
     kernel = kernel.sum(axis=0).reshape(n_az * n, n_az * n)
     psi = sample_azimuths(n_az, spin)
-    rot = rotations_z(psi)
+    rot = rot_z(psi)
     vel_b = jnp.einsum("kba,b->ka", rot, v_disk)
     m, foil, eps = blades.matrices, blades.airfoil, settings.gamma_eps
 
