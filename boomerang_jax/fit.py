@@ -308,8 +308,12 @@ def _weights(track: Track) -> np.ndarray:
 
 
 @eqx.filter_jit
+@eqx.filter_jit
 def _least_squares(problem: FitProblem, z0, max_steps, rtol, atol):
-    """Levenberg-Marquardt from ``z0`` (compiled once per problem's structure)."""
+    """Levenberg-Marquardt from ``z0`` (compiled once per problem's structure): the
+    solution, its steps and result, and the residuals and Jacobian (materialised from
+    the solver's own linearisation) where it stopped, so that the polish and the
+    multi-start's comparison need no second compile of the simulator."""
     solution = optx.least_squares(
         lambda z, _: problem.residuals(z),
         optx.LevenbergMarquardt(rtol=rtol, atol=atol),
@@ -318,13 +322,19 @@ def _least_squares(problem: FitProblem, z0, max_steps, rtol, atol):
         throw=False,
         options={"jac": "fwd"},
     )
-    return solution.value, solution.stats["num_steps"], solution.result
+    info = solution.state.f_info
+    return (solution.value, solution.stats["num_steps"], solution.result, info.residual,
+            info.jac.as_matrix())  # fmt: skip
 
 
 @eqx.filter_jit
 def _cost(problem: FitProblem, z):
     r = problem.residuals(z)
     return 0.5 * jnp.sum(r**2)
+
+
+def _finite(*arrays) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
 
 
 @eqx.filter_jit
@@ -474,21 +484,22 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
         candidates = [candidates[k] for k in order]
     fits = []
     for k, z0 in enumerate(candidates):
-        z, steps, result = _least_squares(problem, jnp.asarray(z0), max_steps, rtol, atol)
-        z, steps = np.clip(np.asarray(z), -Z_LIMIT, Z_LIMIT), int(steps)
-        if len(candidates) == 1:  # nothing to compare: no cost to compile
-            say(f"fit: {steps} steps")
-            fits.append((0.0, z, steps, result))
-            break
-        cost = float(_cost(problem, jnp.asarray(z)))
-        cost = cost if math.isfinite(cost) else math.inf
-        say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {steps} steps")
-        fits.append((cost, z, steps, result))
-    _, z, steps, result = min(fits, key=lambda f: f[0])
+        z, steps, result, r, jac_z = _least_squares(problem, jnp.asarray(z0), max_steps, rtol, atol)
+        z, r, jac_z = np.asarray(z), np.asarray(r), np.asarray(jac_z)
+        clipped = np.clip(z, -Z_LIMIT, Z_LIMIT)
+        # the solver's residuals and Jacobian where it stopped, unless z was clipped
+        known = (clipped, r, jac_z) if np.array_equal(clipped, z) and _finite(r, jac_z) else None
+        cost = float(r @ r) if known is not None else math.inf
+        say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {int(steps)} steps"
+            if len(candidates) > 1 else f"fit: {int(steps)} steps")  # fmt: skip
+        fits.append((cost, k, clipped, int(steps), result, known))
+    _, _, z, steps, result, known = min(fits, key=lambda f: (f[0], f[1]))
 
     def evaluate(z):
+        if known is not None and np.array_equal(z, known[0]):
+            return known
         r, jac_z = (np.asarray(a) for a in _residuals_and_jacobian(problem, jnp.asarray(z)))
-        return (z, r, jac_z) if np.all(np.isfinite(r)) and np.all(np.isfinite(jac_z)) else None
+        return (z, r, jac_z) if _finite(r, jac_z) else None
 
     last, polished = gauss_newton_polish(evaluate, z)
     if last is None:
