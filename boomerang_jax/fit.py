@@ -489,7 +489,7 @@ def fit(space: DesignSpace, tracks, options: SimulationOptions | None = None, *,
         clipped = np.clip(z, -Z_LIMIT, Z_LIMIT)
         # the solver's residuals and Jacobian where it stopped, unless z was clipped
         known = (clipped, r, jac_z) if np.array_equal(clipped, z) and _finite(r, jac_z) else None
-        cost = float(r @ r) if known is not None else math.inf
+        cost = 0.5 * float(r @ r) if known is not None else math.inf  # as `_cost`
         say(f"fit {k + 1}/{len(candidates)}: cost {cost:.6g} after {int(steps)} steps"
             if len(candidates) > 1 else f"fit: {int(steps)} steps")  # fmt: skip
         fits.append((cost, k, clipped, int(steps), result, known))
