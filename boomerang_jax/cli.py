@@ -772,7 +772,10 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    from .cache import enable
     from .validation import DesignError
+
+    enable()  # JAX's persistent compilation cache (boomerang_jax.cache)
 
     try:
         return args.run(args)

@@ -213,14 +213,21 @@ def _nodes(solved: _Solved, y0, kept):
     return step_ts, jnp.concatenate([y0[None, :kept], step_ys])
 
 
+def launch_times(spin, options: SimulationOptions, xp=jnp):
+    """The save times of the launch window, the first ``options.launch_revolutions``
+    revolutions at ``spin`` (rad/s): midpoints of equal intervals over whole
+    revolutions, so their mean is the mean over the window (``xp``: jax.numpy, or NumPy
+    for a check on concrete numbers)."""
+    period = 2.0 * xp.pi / spin
+    n = options.launch_count
+    return period * options.launch_revolutions * (xp.arange(n) + 0.5) / n
+
+
 def _problem(throw, options, params) -> tuple[_Problem, object]:
     model = options.model
     term, y0, unravel = flat_problem(model, throw)
     grid = np.linspace(0.0, options.t_max, options.save_count)
-    period = 2.0 * jnp.pi / throw.spin
-    n_launch = options.launch_count
-    # Midpoints of equal intervals over whole revolutions: the mean over the window.
-    launch = period * options.launch_revolutions * (jnp.arange(n_launch) + 0.5) / n_launch
+    launch = launch_times(throw.spin, options)
     kept = y0.shape[0] if model.whole_state_at_nodes else OBSERVED
     return _Problem(term, y0, params, grid, launch, kept, model.defaults.first_step), unravel
 

@@ -5,6 +5,8 @@ Combines a `boomerang_jax.Design` with the paper's closed forms
 (`boomerang_jax.averaging`), which sees the design's real taper, sweep and offset.
 """
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -28,35 +30,41 @@ def _maybe(value):
     return value if np.isfinite(value) else None
 
 
-def _trim_and_stability(coefficients, target):
+def _trim_and_stability(coefficients, target) -> dict:
     """The trim of ``coefficients(alpha) -> (C_L bar, C_M bar)`` at the ratio ``target``
     (`theory.trim`) and Eqn 69's stability slope (1/rad) there, or at ``alpha = 0`` when
-    there is no trim: ``(exists, alpha (rad), slope, stable)``."""
+    there is no trim (arrays: ``exists``, ``alpha`` (rad), ``slope``)."""
     solution = theory.trim(coefficients, target)
     alpha = jnp.where(solution.found, solution.alpha, 0.0)
     slope = theory.stability_slope(coefficients, alpha)
-    return bool(solution.found), solution.alpha, float(slope), bool(slope < 0)
+    return {"exists": solution.found, "alpha": solution.alpha, "slope": slope}
+
+
+MASS_KEYS = ("mass_kg", "cg_m", "inertia_kg_m2", "derived_mass_kg", "derived_cg_m",
+             "derived_inertia_kg_m2", "reference_radius_m", "reference_area_m2",
+             "reference_chord_m", "cl0", "cl_alpha_per_rad")  # fmt: skip
+RADIUS_KEYS = ("flight_path_radius_m", "flight_path_radius_chi_m",
+               "flight_path_radius_gyroscopic_m")  # fmt: skip
 
 
 def _mass_and_reference(design) -> dict:
     """The design's mass properties (used and derived from geometry), reference
-    quantities and airfoil lift, SI, JSON-ready."""
+    quantities and airfoil lift (SI arrays)."""
     props = design.mass_properties()
     ref = design.reference_quantities()
     derived = design.derived_mass_properties()
     return {
-        "mass_source": "override" if design.mass_override is not None else "derived",
-        "mass_kg": float(props.mass),
-        "cg_m": np.asarray(props.cg).tolist(),
-        "inertia_kg_m2": np.asarray(props.inertia).tolist(),
-        "derived_mass_kg": float(derived.mass),
-        "derived_cg_m": np.asarray(derived.cg).tolist(),
-        "derived_inertia_kg_m2": np.asarray(derived.inertia).tolist(),
-        "reference_radius_m": float(ref.radius),
-        "reference_area_m2": float(ref.area),
-        "reference_chord_m": float(ref.chord),
-        "cl0": float(design.airfoil.cl0),
-        "cl_alpha_per_rad": float(design.airfoil.cl_alpha),
+        "mass_kg": props.mass,
+        "cg_m": props.cg,
+        "inertia_kg_m2": props.inertia,
+        "derived_mass_kg": derived.mass,
+        "derived_cg_m": derived.cg,
+        "derived_inertia_kg_m2": derived.inertia,
+        "reference_radius_m": ref.radius,
+        "reference_area_m2": ref.area,
+        "reference_chord_m": ref.chord,
+        "cl0": design.airfoil.cl0,
+        "cl_alpha_per_rad": design.airfoil.cl_alpha,
     }
 
 
@@ -68,17 +76,45 @@ def _path_radii(design, theta, chi, cm_bar, air) -> dict:
     ref = design.reference_quantities()
     cl0 = design.airfoil.cl0
     return {
-        "flight_path_radius_m": float(
-            theory.flight_path_radius(props.mass, theta, cl0, ref.area, air)
+        "flight_path_radius_m": theory.flight_path_radius(props.mass, theta, cl0, ref.area, air),
+        "flight_path_radius_chi_m": theory.flight_path_radius_chi(
+            props.mass, chi, cl0, ref.area, air
         ),
-        "flight_path_radius_chi_m": float(
-            theory.flight_path_radius_chi(props.mass, chi, cl0, ref.area, air)
+        "flight_path_radius_gyroscopic_m": theory.flight_path_radius_gyroscopic(
+            props.inertia[2, 2], theta, chi, cm_bar, ref.area, ref.radius, air
         ),
-        "flight_path_radius_gyroscopic_m": float(
-            theory.flight_path_radius_gyroscopic(
-                props.inertia[2, 2], theta, chi, cm_bar, ref.area, ref.radius, air
-            )
-        ),
+    }
+
+
+@eqx.filter_jit
+def _numbers(design, theta, chi, air_density, n_per_blade: int) -> dict:
+    """Every number of `theory_summary`, as arrays, in one compiled program (one compile,
+    which the commands' cache keeps, instead of one per operation)."""
+    props = design.mass_properties()
+    ref = design.reference_quantities()
+    airfoil = design.airfoil
+    target = theory.trim_ratio(props.inertia[2, 2], props.mass, ref.radius, theta, chi)
+
+    closed = theory.paper_coefficients(chi, airfoil.cl0, airfoil.cl_alpha)
+    cl_bar, cm_bar = closed(0.0)
+
+    @jax.jit  # one trace for its seven uses (the trim's bracket and loop, the slope)
+    def planform(alpha):
+        c = averaged_coefficients(design, chi, alpha, n_per_blade)
+        return c.lift, c.rolling
+
+    cl_planform, cm_planform = planform(0.0)
+    return {
+        "mass": _mass_and_reference(design),
+        "radii": _path_radii(design, theta, chi, cm_bar, air_density),
+        "equilibrium_inclination": theory.equilibrium_inclination(chi),
+        "cl_bar": cl_bar,
+        "cm_bar": cm_bar,
+        "trim_ratio": target,
+        "closed": _trim_and_stability(closed, target),
+        "cl_bar_planform": cl_planform,
+        "cm_bar_planform": cm_planform,
+        "planform": _trim_and_stability(planform, target),
     }
 
 
@@ -93,43 +129,33 @@ def theory_summary(
     average of the actual planform instead of Eqns 44 and 57.
     """
     check_flight_condition(theta, chi)
-    props = design.mass_properties()
-    ref = design.reference_quantities()
-    airfoil = design.airfoil
-    target = theory.trim_ratio(props.inertia[2, 2], props.mass, ref.radius, theta, chi)
-
-    closed = theory.paper_coefficients(chi, airfoil.cl0, airfoil.cl_alpha)
-    cl_bar, cm_bar = closed(0.0)
-    trim_exists, trim_alpha, slope_closed, stable_closed = _trim_and_stability(closed, target)
-
-    def planform(alpha):
-        c = averaged_coefficients(design, chi, alpha, n_per_blade)
-        return c.lift, c.rolling
-
-    cl_planform, cm_planform = planform(0.0)
-    exists_planform, alpha_planform, slope_planform, stable_planform = _trim_and_stability(
-        planform, target
-    )
+    # Arrays, not Python floats: a float would be compiled in as a constant.
+    flight = [jnp.asarray(x, dtype=float) for x in (theta, chi, air_density)]
+    numbers = jax.tree_util.tree_map(np.asarray, _numbers(design, *flight, n_per_blade))
+    mass = {k: numbers["mass"][k] for k in MASS_KEYS}  # JAX returns dicts sorted by key
+    mass = {k: v.tolist() if v.ndim else float(v) for k, v in mass.items()}
+    closed, planform = numbers["closed"], numbers["planform"]
     return {
         "design": design.name,
         "theta_deg": float(theta / DEGREE),
         "chi": float(chi),
-        **_mass_and_reference(design),
+        "mass_source": "override" if design.mass_override is not None else "derived",
+        **mass,
         "air_density_kg_m3": air_density,
-        **_path_radii(design, theta, chi, cm_bar, air_density),
-        "equilibrium_inclination_deg": _maybe(theory.equilibrium_inclination(chi) / DEGREE),
+        **{k: float(numbers["radii"][k]) for k in RADIUS_KEYS},
+        "equilibrium_inclination_deg": _maybe(numbers["equilibrium_inclination"] / DEGREE),
         "chi_min": theory.CHI_MIN,
-        "cl_bar": float(cl_bar),
-        "cm_bar": float(cm_bar),
-        "trim_ratio": float(target),
-        "trim_exists": trim_exists,
-        "trim_alpha_deg": _maybe(trim_alpha / DEGREE),
-        "stability_slope_per_rad": slope_closed,
-        "stable": stable_closed,
-        "cl_bar_planform": float(cl_planform),
-        "cm_bar_planform": float(cm_planform),
-        "trim_exists_planform": exists_planform,
-        "trim_alpha_planform_deg": _maybe(alpha_planform / DEGREE),
-        "stability_slope_planform_per_rad": slope_planform,
-        "stable_planform": stable_planform,
+        "cl_bar": float(numbers["cl_bar"]),
+        "cm_bar": float(numbers["cm_bar"]),
+        "trim_ratio": float(numbers["trim_ratio"]),
+        "trim_exists": bool(closed["exists"]),
+        "trim_alpha_deg": _maybe(closed["alpha"] / DEGREE),
+        "stability_slope_per_rad": float(closed["slope"]),
+        "stable": bool(closed["slope"] < 0),
+        "cl_bar_planform": float(numbers["cl_bar_planform"]),
+        "cm_bar_planform": float(numbers["cm_bar_planform"]),
+        "trim_exists_planform": bool(planform["exists"]),
+        "trim_alpha_planform_deg": _maybe(planform["alpha"] / DEGREE),
+        "stability_slope_planform_per_rad": float(planform["slope"]),
+        "stable_planform": bool(planform["slope"] < 0),
     }

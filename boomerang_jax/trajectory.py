@@ -31,6 +31,7 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from . import extrema
@@ -39,7 +40,7 @@ from .models import AbstractFlightModel
 from .options import SimulationOptions
 from .status import Status, complete
 from .throw import tip_speed_ratio
-from .validation import DesignError
+from .validation import DesignError, concrete
 
 
 class Trajectory(eqx.Module):
@@ -219,7 +220,10 @@ def make_trajectory(design, throw, options, solution: ig.Solution, params) -> Tr
 
 def check_inputs(design, throw, options) -> None:
     """Consistency checks across design, throw and options (each validates itself),
-    and whether the flight model can fly the design (`AbstractFlightModel.check_design`)."""
+    whether the flight model can fly the design (`AbstractFlightModel.check_design`),
+    and that the launch window (`boomerang_jax.integrate.launch_times`) ends by
+    ``t_max``: diffrax's own check of it is not in the commands' compiled programs
+    (`boomerang_jax.cache`)."""
     options.model.check_design(design)
     if throw.handedness != design.handedness:
         hand = {1: "right", -1: "left"}
@@ -227,6 +231,16 @@ def check_inputs(design, throw, options) -> None:
             f"throw.handedness = {throw.handedness} ({hand[throw.handedness]}-handed) but the "
             f"design is {hand[design.handedness]}-handed: throw it with its own hand"
         )
+    spin = concrete(throw.spin)
+    if spin is not None and np.all(spin > 0):
+        last = float(np.max(ig.launch_times(spin, options, np)))
+        if last > options.t_max:
+            raise DesignError(
+                f"t_max = {options.t_max:g} s ends before the launch window (the first "
+                f"{options.launch_revolutions} revolutions at spin {float(np.min(spin)):g} "
+                f"rad/s, to {last:.3g} s) over which the launch curvature is measured: "
+                "raise t_max or lower launch_revolutions"
+            )
 
 
 @eqx.filter_jit

@@ -1,8 +1,13 @@
 """Shared fixtures. x64 everywhere: the closed-form checks go to 1e-6 and beyond."""
 
 import gc
+import os
 
-import jax
+# The commands' persistent compilation cache (boomerang_jax.cache) stays off in the
+# tests: they must not write to the user's cache folder.
+os.environ["BOOMERANG_JAX_CACHE"] = "off"
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
