@@ -32,6 +32,7 @@ from jaxtyping import Array, Float
 from .aero import element_loads
 from .design import Airfoil
 from .inflow import wake_coordinates
+from .rotations import rot_z
 
 _TANGENCY = 1e-9  # |B/A| within this of 1 counts as tangent: keeps arccos' gradient finite
 
@@ -355,8 +356,7 @@ def azimuth_sweep(elements, airfoil, speed_inplane, upflow, omega, air_density, 
     omega_d = jnp.stack([transverse_rate[0] + 0.0 * omega, transverse_rate[1] + 0.0 * omega, omega])
 
     def at(psi):
-        c, s = jnp.cos(psi), jnp.sin(psi)
-        body_to_disk = jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        body_to_disk = rot_z(psi)
         induced = None
         if inflow is not None:
             p_d = elements.position[..., :2] @ body_to_disk[:2, :2].T  # in-plane, disk frame

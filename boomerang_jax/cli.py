@@ -11,6 +11,7 @@ Bad input prints one line naming the field and the allowed range, and exits with
 
 import argparse
 import sys
+from pathlib import Path
 
 from . import jsonio
 
@@ -18,13 +19,28 @@ from . import jsonio
 def _theory(args) -> int:
     from .design_io import load_design
     from .summary import theory_summary
-    from .units import DEGREE, INCH
+    from .units import DEGREE
 
     design = load_design(args.design, args.coefficient_set)
     result = theory_summary(design, args.theta_deg * DEGREE, args.chi)
     if args.json:
         print(jsonio.dumps(result, indent=2))
         return 0
+    _print_table(_theory_rows(result, args.theta_deg, args.chi))
+    return 0
+
+
+def _print_table(rows, header=None) -> None:
+    """Rows of ``(name, value, ...)`` as aligned columns (a header row first if given)."""
+    rows = ([header] if header else []) + [tuple(row) for row in rows]
+    widths = [max(len(str(row[k])) for row in rows) for k in range(len(rows[0]))]
+    for row in rows:
+        print("  ".join(f"{str(v):<{w}}" for v, w in zip(row, widths, strict=True)).rstrip())
+
+
+def _theory_rows(result: dict, theta_deg: float, chi: float) -> list[tuple[str, str]]:
+    """`boomerang theory`'s table of a `theory_summary`."""
+    from .units import INCH
 
     def degrees(value):
         return "none" if value is None else f"{value:.4g} deg"
@@ -37,11 +53,11 @@ def _theory(args) -> int:
         ("centre of mass", "(" + ", ".join(f"{x:.4g}" for x in result["cg_m"]) + ") m"),
         ("I11, I22, I33", ", ".join(f"{inertia[i][i]:.4g}" for i in range(3)) + " kg m^2"),
         (
-            f"R_p (Eqn 63, theta = {args.theta_deg:g} deg)",
+            f"R_p (Eqn 63, theta = {theta_deg:g} deg)",
             f"{result['flight_path_radius_m']:.4g} m"
             f" = {result['flight_path_radius_m'] / INCH:.0f} in",
         ),
-        (f"R_p (Eqn 67, chi = {args.chi:g})", f"{result['flight_path_radius_chi_m']:.4g} m"),
+        (f"R_p (Eqn 67, chi = {chi:.4g})", f"{result['flight_path_radius_chi_m']:.4g} m"),
         (
             "R_p with the real I33 (Eqns 14, 59)",
             f"{result['flight_path_radius_gyroscopic_m']:.4g} m",
@@ -69,10 +85,21 @@ def _theory(args) -> int:
             + (" at trim)" if result["trim_exists"] else " at alpha = 0)"),
         ),
     ]
-    width = max(len(name) for name, _ in rows)
-    for name, value in rows:
-        print(f"{name:<{width}}  {value}")
-    return 0
+    return rows
+
+
+def _design_from_args(args):
+    """The design of ``--design`` and ``--coefficient-set``, mirrored where
+    ``--handedness`` asks for the other hand than the file's."""
+    import dataclasses
+
+    from .design_io import load_design
+
+    design = load_design(args.design, args.coefficient_set)
+    hand = getattr(args, "handedness", None)
+    if hand is not None and (hand == "left") != (design.handedness < 0):
+        design = dataclasses.replace(design.mirrored(), name=f"{design.name} ({hand}-handed)")
+    return design
 
 
 def _model_from_args(args):
@@ -134,17 +161,36 @@ def _throw_from_args(args, design):
     )
 
 
+#: The loosest solver tolerance the commands accept: looser ones let the adaptive step
+#: skip over the spin's load cycle, and the flight they give is not a solution.
+LOOSEST_RTOL = 1e-2
+
+
+def _solver_options(args) -> dict:
+    """The ``SimulationOptions`` numbers of ``--rtol`` (also the absolute tolerance)."""
+    from .validation import DesignError
+
+    if not 0 < args.rtol <= LOOSEST_RTOL:
+        raise DesignError(f"--rtol = {args.rtol:g}; allowed: > 0 and <= {LOOSEST_RTOL:g}")
+    return {"rtol": args.rtol, "atol": args.rtol}
+
+
 def _air_and_gravity(args) -> dict:
     """The ``SimulationOptions`` numbers of ``--air-density`` and ``--gravity``."""
     return {"air_density": args.air_density, "gravity": args.gravity}
 
 
-def _throw_record(throw) -> dict:
-    """The throw actually flown, in the units of the command's options (SI speeds)."""
+def _throw_record(throw, flight=None) -> dict:
+    """The throw actually flown, in the units of the command's options (SI speeds); with
+    its ``flight``, also the disk's bank at release (the inclination of b3 from vertical
+    once the angle of attack has tilted it)."""
     import numpy as np
 
     from .units import DEGREE
 
+    record = {}
+    if flight is not None:
+        record["release_disk_inclination_deg"] = float(np.asarray(flight.euler)[0, 1]) / DEGREE
     return {
         "speed_m_s": float(throw.speed),
         "spin_rad_s": float(throw.spin),
@@ -156,6 +202,7 @@ def _throw_record(throw) -> dict:
         "release_phase_deg": float(throw.release_phase) / DEGREE,
         "wind_m_s": np.asarray(throw.wind.velocity).tolist(),
         "handedness": "right" if throw.handedness > 0 else "left",
+        **record,
     }
 
 
@@ -171,16 +218,27 @@ def _throw_line(record: dict) -> str:
         f"{r['elevation_deg']:.4g} deg, aim {r['aim_deg']:.4g} deg, angle of attack "
         f"{r['angle_of_attack_deg']:.4g} deg, from {r['release_height_m']:.3g} m, wind "
         f"{wind:.3g} m/s, {r['handedness']}-handed"
+        + (
+            f"; the disk's bank at release {r['release_disk_inclination_deg']:.4g} deg"
+            if "release_disk_inclination_deg" in r
+            else ""
+        )
     )
 
 
-def _add_throw_arguments(parser, release_height: float = 0.0):
+def _add_throw_arguments(parser, release_height: float = 0.0, design: bool = True):
     """The throw options shared by `simulate`, `fit` and `montecarlo` (defaults: Fig.
     42), and the air and gravity."""
     from .units import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY
 
-    parser.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
+    if design:
+        parser.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
     parser.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
+    parser.add_argument(
+        "--handedness", choices=("right", "left"), default=None,
+        help="throw the design's right- or left-handed twin (default: the design file's); "
+        "a left-handed throw is the mirror image of a right-handed one",
+    )  # fmt: skip
     speed = parser.add_mutually_exclusive_group()
     speed.add_argument(
         "--speed-mph", type=float, default=None, help="release speed (mph; default 60)"
@@ -189,7 +247,11 @@ def _add_throw_arguments(parser, release_height: float = 0.0):
     spin = parser.add_mutually_exclusive_group()
     spin.add_argument("--spin-rad-s", type=float, default=None, help="spin rate (default 88)")
     spin.add_argument("--chi", type=float, default=None, help="tip-speed ratio instead of spin")
-    parser.add_argument("--inclination-deg", type=float, default=75.0, help="theta_0 (deg)")
+    parser.add_argument(
+        "--inclination-deg", type=float, default=75.0,
+        help="theta_0: the spin axis's tilt from vertical before the angle-of-attack tilt "
+        "(deg; the disk's bank at release, which the angle of attack changes, is printed)",
+    )  # fmt: skip
     parser.add_argument("--elevation-deg", type=float, default=30.0, help="velocity elevation")
     parser.add_argument("--aim-deg", type=float, default=90.0, help="azimuth from +X toward +Y")
     wind = parser.add_mutually_exclusive_group()
@@ -220,15 +282,20 @@ def _montecarlo(args) -> int:
     import jax
 
     from . import montecarlo as mc
-    from .design_io import load_design
     from .options import SimulationOptions
+    from .outputs import check_folder, write_or_fall_back
     from .validation import DesignError
 
     if args.n < 1:
         raise DesignError(f"--n = {args.n}; must be >= 1")
+    if args.chunk < 1:
+        raise DesignError(f"--chunk = {args.chunk}; must be >= 1 (throws per compiled batch)")
+    if args.sensitivity_samples < 0:
+        raise DesignError(f"--sensitivity-samples = {args.sensitivity_samples}; must be >= 0")
     if not args.catch_radius_m > 0:
         raise DesignError(f"--catch-radius-m = {args.catch_radius_m}; must be > 0")
-    design = load_design(args.design, args.coefficient_set)
+    check_folder(args.out, "--out")
+    design = _design_from_args(args)
     throw = _throw_from_args(args, design)
     scatter = mc.realistic_scatter(throw, design)
     options = SimulationOptions(model=_model_from_args(args), **_air_and_gravity(args))
@@ -246,7 +313,9 @@ def _montecarlo(args) -> int:
     summary["throw"] = _throw_record(throw)
     summary["inflow"] = args.inflow
     summary["scatter"] = {"kind": "realistic_scatter", "std_si": scatter.spreads()}
-    paths = mc.write_outputs(result, summary, args.out)
+    paths = write_or_fall_back(
+        lambda place: mc.write_outputs(result, summary, place(args.out)), "montecarlo"
+    )
     if args.json:
         print(jsonio.dumps(summary, indent=2))
     else:
@@ -255,7 +324,8 @@ def _montecarlo(args) -> int:
               f"device(s)) of {design.name}")  # fmt: skip
         print(
             f"catch probability (error < {args.catch_radius_m:g} m): "
-            f"{summary['catch_probability']:.4f}  [95% CI {lo:.4f}, {hi:.4f}]"
+            f"{mc.probability_text(summary['catch_probability'])}  "
+            f"[95% CI {mc.probability_text(lo)}, {mc.probability_text(hi)}]"
         )
         if summary["invalid_throws"]:
             rules = ", ".join(f"{r} ({c})" for r, c in summary["invalid_by_rule"].items())
@@ -365,52 +435,73 @@ def _flight_rows(design, flight, result) -> list[tuple[str, str]]:
     ]
 
 
-def _check_track_arguments(args) -> None:
-    """The synthetic-track options, and that its file can be written, before the flight."""
+def _check_simulate_outputs(args) -> None:
+    """The synthetic-track options, and that the plot and track files can be written,
+    before the flight. A ``--plot`` path without a suffix becomes a PNG."""
     from pathlib import Path
 
+    from .outputs import check_file
     from .validation import DesignError
 
-    if not args.track_rate_hz > 0:
-        raise DesignError(f"--track-rate-hz = {args.track_rate_hz:g}; must be > 0")
-    if not args.track_noise_m >= 0:
-        raise DesignError(f"--track-noise-m = {args.track_noise_m:g}; must be >= 0 (m)")
-    path = Path(args.track_csv)
-    if path.is_dir() or not path.parent.is_dir():
-        where = "is a directory" if path.is_dir() else "is in a folder that does not exist"
-        raise DesignError(f"--track-csv {args.track_csv}: {where}; give a file path")
+    if args.track_csv is not None:
+        if not args.track_rate_hz > 0:
+            raise DesignError(f"--track-rate-hz = {args.track_rate_hz:g}; must be > 0")
+        if not args.track_noise_m >= 0:
+            raise DesignError(f"--track-noise-m = {args.track_noise_m:g}; must be >= 0 (m)")
+        check_file(args.track_csv, "--track-csv")
+    if args.plot is not None:
+        from .plotting import FIGURE_SUFFIXES
+
+        if not Path(args.plot).suffix and not Path(args.plot).is_dir():
+            args.plot = f"{args.plot}.png"
+        check_file(args.plot, "--plot", FIGURE_SUFFIXES)
+    if args.animate is not None:
+        from .animation import check_animation_path
+
+        check_animation_path(args.animate, "--animate")
 
 
 def _simulate(args) -> int:
-    from .design_io import load_design
     from .options import SimulationOptions
+    from .outputs import write_or_fall_back
     from .trajectory import simulate
 
-    if args.track_csv is not None:
-        _check_track_arguments(args)
-    design = load_design(args.design, args.coefficient_set)
+    _check_simulate_outputs(args)
+    design = _design_from_args(args)
     throw = _throw_from_args(args, design)
     options = SimulationOptions(
-        model=_model_from_args(args), rtol=args.rtol, atol=args.rtol, t_max=args.t_max,
+        model=_model_from_args(args), t_max=args.t_max, **_solver_options(args),
         **_air_and_gravity(args),
     )  # fmt: skip
     flight = simulate(design, throw, options)
+    warnings = _flight_warnings(flight, options)
+    record = _throw_record(throw, flight)
+    result = {"throw": record, **_flight_record(design, throw, options, flight, warnings)}
     if args.track_csv is not None:
-        from .track import synthetic_track, write_track_csv
+        from .track import synthetic_track
 
         track = synthetic_track(flight, args.track_rate_hz, args.track_noise_m, args.seed)
-        write_track_csv(track, args.track_csv)
-    warnings = _flight_warnings(flight, options)
-    result = {"throw": _throw_record(throw), **_flight_record(design, throw, options, flight,
-                                                              warnings)}  # fmt: skip
-    if args.plot:
-        from .plotting import plot_flight
-
-        plot_flight({args.model: flight}, args.plot, design=design, throw=throw)
-        result["plot"] = str(args.plot)
-    if args.track_csv is not None:
-        result["track_csv"] = str(args.track_csv)
         result["track_points"] = track.n
+
+    def write(place) -> dict:
+        written = {}
+        if args.track_csv is not None:
+            from .track import write_track_csv
+
+            written["track_csv"] = str(write_track_csv(track, place(args.track_csv)))
+        if args.plot:
+            from .plotting import plot_flight
+
+            path = place(args.plot)
+            figure = plot_flight({args.model: flight}, path, design, throw, si=True)
+            written["plot"] = str(figure)
+        if args.animate:
+            from .animation import animate_flight
+
+            written["animation"] = str(animate_flight(design, throw, flight, place(args.animate)))
+        return written
+
+    result.update(write_or_fall_back(write, "simulate"))
     if args.json:
         print(jsonio.dumps(result, indent=2))
     else:
@@ -419,9 +510,11 @@ def _simulate(args) -> int:
         for k, v in rows:
             print(f"{k:<{width}}  {v}")
         if args.plot:
-            print(f"{'plot':<{width}}  {args.plot}")
+            print(f"{'plot':<{width}}  {result['plot']}")
         if args.track_csv is not None:
-            print(f"{'track':<{width}}  {args.track_csv} ({track.n} points)")
+            print(f"{'track':<{width}}  {result['track_csv']} ({track.n} points)")
+        if args.animate:
+            print(f"{'animation':<{width}}  {result['animation']}")
         for warning in warnings:
             print(f"boomerang simulate: warning: {warning}", file=sys.stderr)
     # A flight that did not land or get caught (airborne at t_max, a failed solve, spin
@@ -429,23 +522,131 @@ def _simulate(args) -> int:
     return 0 if flight.succeeded else 1
 
 
-def _optimize(args) -> int:
-    from . import studies
-    from .design_io import load_design
+def _compare(args) -> int:
+    """``boomerang compare``: the designs' theory numbers side by side, then their
+    flights of the same throw, overlaid in one figure."""
+    from .options import SimulationOptions
+    from .outputs import check_folder, write_or_fall_back
+    from .summary import theory_summary
+    from .throw import tip_speed_ratio
+    from .trajectory import simulate
+    from .units import DEGREE
     from .validation import DesignError
 
-    if args.study not in studies.STUDIES:
-        raise DesignError(f"--study {args.study!r}; allowed: {', '.join(studies.STUDIES)}")
+    if len(args.designs) < 2:
+        raise DesignError(f"compare {args.designs[0]}: give two or more designs to compare")
+    out = check_folder(args.out, "--out")
+    designs = []
+    for source in args.designs:
+        args.design = source
+        designs.append(_design_from_args(args))
+    names = [d.name for d in designs]
+    if len(set(names)) < len(names):  # the same design twice: label them by file
+        names = [f"{d.name} [{s}]" for d, s in zip(designs, args.designs, strict=True)]
+    throws = [_throw_from_args(args, d) for d in designs]
+    options = SimulationOptions(
+        model=_model_from_args(args), t_max=args.t_max, **_solver_options(args),
+        **_air_and_gravity(args),
+    )  # fmt: skip
+    theories, records, flights = [], [], {}
+    for name, design, throw in zip(names, designs, throws, strict=True):
+        chi = float(tip_speed_ratio(throw.spin, design.reference_quantities().radius, throw.speed))
+        theories.append(theory_summary(design, throw.inclination, chi))
+        flight = simulate(design, throw, options)
+        flights[name] = flight
+        warnings = _flight_warnings(flight, options)
+        records.append({"throw": _throw_record(throw, flight),
+                        **_flight_record(design, throw, options, flight, warnings)})  # fmt: skip
+
+    def write(place) -> dict:
+        from .jsonio import write_json
+        from .plotting import plot_flight
+
+        folder = place(out)
+        title = f"the same throw ({args.model} model): " + " vs ".join(names)
+        # The wind of the throw; no Eqn 63 circle, which is each design's own.
+        figure = plot_flight(flights, folder / "compare.png", si=True, title=title,
+                             throw=throws[0])  # fmt: skip
+        summary = {"designs": names, "theory": theories, "flights": records,
+                   "plot": str(figure)}  # fmt: skip
+        write_json(summary, folder / "compare.json")
+        return summary
+
+    summary = write_or_fall_back(write, "compare")
+    if args.json:
+        print(jsonio.dumps(summary, indent=2))
+        return 0
+    theta_deg = float(throws[0].inclination) / DEGREE
+    columns = [_theory_rows(t, theta_deg, t["chi"]) for t in theories]
+    columns = [[(name, value) for name, value in c if name != "design"] for c in columns]
+    print(f"theory (Sec. VII-VIII; inclination {theta_deg:g} deg, each design's own chi)")
+    _print_table(
+        [(row[0], *(c[k][1] for c in columns)) for k, row in enumerate(columns[0])],
+        header=("", *names),
+    )
+    print(f"\nflights of the same throw: {_throw_line(_throw_record(throws[0]))}")
+    tables = [_flight_rows(d, flights[n], r) for d, n, r in zip(designs, names, records,
+                                                                 strict=True)]  # fmt: skip
+    tables = [[(k, v) for k, v in t if k != "design, model"] for t in tables]
+    _print_table([(row[0], *(t[k][1] for t in tables)) for k, row in enumerate(tables[0])],
+                 header=("", *names))  # fmt: skip
+    for name, record in zip(names, records, strict=True):
+        for warning in record["warnings"]:
+            print(f"boomerang compare: warning: {name}: {warning}", file=sys.stderr)
+    print(f"\nwritten: {summary['plot']}, {Path(summary['plot']).with_name('compare.json')}")
+    return 0
+
+
+def _draw(args) -> int:
+    """``boomerang draw DESIGN``: the 1:1 cutting template."""
+    from .cutting_template import write_template
+
+    design = _design_from_args(args)
+    paths = write_template(design, args.out, args.formats)
+    print(f"written: {', '.join(str(p) for p in paths)}")
+    print("print the SVG at 100% (no fit-to-page); its scale bar must measure 100 mm")
+    return 0
+
+
+def _new_design(args) -> int:
+    """``boomerang new-design NAME``: a commented template design file."""
+    import re
+
+    from .design_template import template_toml
+    from .outputs import atomic_write_text, check_file
+    from .validation import DesignError
+
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", args.name):
+        raise DesignError(
+            f"new-design {args.name!r}: a name is letters, digits, '_', '-' and '.', "
+            "starting with a letter or digit"
+        )
+    path = Path(args.out or f"{args.name}.toml")
+    check_file(path, "--out", (".toml",))
+    if path.exists() and not args.force:
+        raise DesignError(f"{path} exists; give another --out, or --force to replace it")
+    atomic_write_text(path, template_toml(args.name))
+    print(f"written: {path} (every key with its unit, range and default)")
+    print(f"next: boomerang theory --design {path}")
+    return 0
+
+
+def _optimize(args) -> int:
+    from . import studies
+    from .design_io import design_units, load_design
+    from .outputs import check_folder
+
     # Every stage's count, checked before anything is loaded or traced (a study without
     # optimiser stages rejects both options).
     counts = studies.resolve_iterations(
         args.study, args.iterations, studies.parse_stage_iterations(args.stage_iterations)
     )
+    out = check_folder(args.out or f"out/{args.study}", "--out")
     design = load_design(args.design, args.coefficient_set)
-    out = args.out or f"out/{args.study}"
     summary = studies.STUDIES[args.study](
-        design=design, out=out, progress=not args.quiet, stage_iterations=counts
-    )
+        design=design, out=out, progress=not args.quiet, stage_iterations=counts,
+        units=design_units(args.design),
+    )  # fmt: skip
     for line in studies.report(summary):
         print(line)
     return 0
@@ -529,24 +730,20 @@ def _track_starts(items, throw, n_tracks):
 
 
 def _fit(args) -> int:
-    from pathlib import Path
-
-    from . import jsonio
-    from .design_io import load_design, save_design
+    from .design_io import derived_design_header, design_units, save_design
     from .fit import fit
+    from .jsonio import write_json
     from .options import SimulationOptions
+    from .outputs import check_folder, write_or_fall_back
     from .track import load_track
-    from .validation import DesignError
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise DesignError(f"--out {args.out}: is a file; give a folder")
+    out = check_folder(args.out, "--out")
     tracks = [load_track(path) for path in args.tracks]
-    design = load_design(args.design, args.coefficient_set)
+    design = _design_from_args(args)
     throw = _throw_from_args(args, design)
     space, alignment = _free_space(args, design, throw)
     throws = _track_starts(args.track_start, throw, len(tracks))
-    options = SimulationOptions(model=_model_from_args(args), rtol=args.rtol, atol=args.rtol,
+    options = SimulationOptions(model=_model_from_args(args), **_solver_options(args),
                                 **_air_and_gravity(args))  # fmt: skip
     sources = ", ".join(t.source for t in tracks)
     if not args.quiet:
@@ -558,23 +755,27 @@ def _fit(args) -> int:
     result = fit(space, tracks, options, alignment=alignment, loss=args.loss,
                  starts=args.starts, seed=args.seed, progress=not args.quiet,
                  throws=throws)  # fmt: skip
-    out.mkdir(parents=True, exist_ok=True)
     record = {"tracks": [str(p) for p in args.tracks], "points": [t.n for t in tracks],
               "model": args.model, **result.as_dict()}  # fmt: skip
-    (out / "fit.json").write_text(jsonio.dumps(record, indent=2))
-    save_design(result.design, out / "fitted.toml",
-                description=f"fitted to {sources} by boomerang fit",
-                source=f"boomerang fit of {args.design}")  # fmt: skip
-    from .plotting import plot_fit
 
-    figures = []
-    for k, track in enumerate(tracks):
-        name = "fit.png" if len(tracks) == 1 else f"fit_{k + 1}.png"
-        figures.append(out / name)
-        free = ", ".join(result.names)
-        plot_fit(track, result.track_residuals(k), figures[-1],
-                 title=f"{design.name}: {args.model} model fitted to {track.source} "
-                 f"(free {free}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
+    def write(place) -> list:
+        from .plotting import plot_fit
+
+        folder = place(out)
+        written = [write_json(record, folder / "fit.json")]
+        header = derived_design_header("boomerang fit", design, design_units(args.design))
+        written.append(save_design(result.design, folder / "fitted.toml",
+                                   description=f"fitted to {sources} by boomerang fit",
+                                   source=f"boomerang fit of {args.design}", **header))  # fmt: skip
+        for k, track in enumerate(tracks):
+            name = "fit.png" if len(tracks) == 1 else f"fit_{k + 1}.png"
+            free = ", ".join(result.names)
+            title = (f"{design.name}: {args.model} model fitted to {track.source} "
+                     f"(free {free}; rms {result.rms_residual_m:.3f} m)")  # fmt: skip
+            written.append(plot_fit(track, result.track_residuals(k), folder / name, title=title))
+        return written
+
+    written = write_or_fall_back(write, "fit")
     if args.json:
         print(jsonio.dumps(record, indent=2))
     else:
@@ -594,9 +795,85 @@ def _fit(args) -> int:
             print(f"the track cannot determine: {combination}")
         for name in result.at_bounds:
             print(f"{name} ended at a bound of its range: widen it (--free {name}=LOW:HIGH)")
-        written = [out / "fit.json", out / "fitted.toml", *figures]
         print(f"written: {', '.join(str(p) for p in written)}")
     return 0 if result.converged else 1
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """``--help`` with each option's default where it has one and its text does not
+    already say it, and the examples (the epilog) as written."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if (
+            not action.option_strings
+            or action.default in (None, False, argparse.SUPPRESS)
+            or "default" in text
+        ):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+#: Each command's ``--help`` examples.
+EXAMPLES = {
+    "theory": """\
+  boomerang theory                          # the paper's V-boomerang, theta 75 deg, chi 1
+  boomerang theory --design sport_twoarm --json
+  boomerang theory --design my_design.toml --theta-deg 60 --chi 1.2""",
+    "simulate": """\
+  boomerang simulate                        # the paper's Fig. 42 throw, time-accurate
+  boomerang simulate --model averaged --json
+  boomerang simulate --design sport_twoarm --speed 25 --spin-rad-s 62.83 \\
+      --inclination-deg 73 --elevation-deg 0 --wind 0 --release-height-m 1.5 \\
+      --inflow pitt-peters --pitching-moment --plot flight.png
+  boomerang simulate --model averaged --animate flight.gif""",
+    "fit": """\
+  boomerang simulate --design sport_twoarm --speed 25 --spin-rad-s 62.83 \\
+      --inclination-deg 73 --elevation-deg 0 --wind 0 --release-height-m 1.5 \\
+      --model averaged --t-max 4 --track-csv track.csv   # a synthetic track
+  boomerang fit track.csv --design sport_twoarm --speed 24 --spin-rad-s 62.83 \\
+      --inclination-deg 70 --elevation-deg 0 --wind 0 --release-height-m 1.5 \\
+      --free speed,inclination,cl0""",
+    "optimize": """\
+  boomerang optimize                        # study 1: redesign the V-boomerang
+  boomerang optimize --study sweep --out out/sweep
+  boomerang optimize --study robust --iterations 10 --quiet""",
+    "compare": """\
+  boomerang compare vassberg_v sport_twoarm     # the paper's Fig. 42 throw for both
+  boomerang compare sport_twoarm out/fit/fitted.toml --speed 25 --spin-rad-s 62.83 \\
+      --inclination-deg 73 --elevation-deg 0 --wind 0 --release-height-m 1.5""",
+    "draw": """\
+  boomerang draw sport_twoarm                  # out/draw/sport_twoarm.svg, .dxf, .png
+  boomerang draw out/redesign/redesign.toml --out templates/redesign --formats svg,dxf""",
+    "new-design": """\
+  boomerang new-design my_boomerang        # writes my_boomerang.toml
+  boomerang theory --design my_boomerang.toml""",
+    "montecarlo": """\
+  boomerang montecarlo --n 2000             # the paper's throw, scattered, averaged model
+  boomerang montecarlo --n 1000 --model time-accurate --catch-radius-m 2 --json""",
+}
+
+
+def _command(commands, name: str, help_text: str):
+    """A subcommand's parser: no prefix matching, defaults and examples in its help."""
+    return commands.add_parser(
+        name,
+        allow_abbrev=False,
+        help=help_text,
+        description=help_text[0].upper() + help_text[1:] + ".",
+        epilog="examples:\n" + EXAMPLES[name],
+        formatter_class=_HelpFormatter,
+    )
+
+
+def _version() -> str:
+    """The installed package's version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("boomerang-jax")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -604,6 +881,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .fit import LOSSES, SCREEN_KEPT
     from .inflow import INFLOW_KINDS
     from .models import MODELS
+    from .studies import STUDIES
 
     def add_model_arguments(command, default_model):
         command.add_argument("--model", choices=list(MODELS), default=default_model)
@@ -636,11 +914,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="boomerang", description="Boomerang flight dynamics (blade elements, in JAX).",
         allow_abbrev=False,
     )  # fmt: skip
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", required=True)
-    theory = commands.add_parser(
-        "theory",
-        allow_abbrev=False,
-        help="mass properties and the paper's Sec. VII-VIII numbers for a design",
+    theory = _command(
+        commands, "theory", "mass properties and the paper's Sec. VII-VIII numbers for a design"
     )
     theory.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
     theory.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
@@ -649,17 +926,24 @@ def build_parser() -> argparse.ArgumentParser:
     theory.add_argument("--json", action="store_true", help="print one JSON object (SI)")
     theory.set_defaults(run=_theory)
 
-    sim = commands.add_parser(
-        "simulate",
-        allow_abbrev=False,
-        help="one BET-6DOF flight (defaults: the paper's Fig. 42 throw)",
+    sim = _command(
+        commands, "simulate", "one BET-6DOF flight (defaults: the paper's Fig. 42 throw)"
     )
     _add_throw_arguments(sim)
     add_model_arguments(sim, "time-accurate")
     sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
     sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
-    sim.add_argument("--plot", default=None, help="write a PNG of the flight here")
+    sim.add_argument(
+        "--plot", default=None,
+        help="write the flight's figure here (.png, .pdf or .svg; without a suffix .png), "
+        "lengths in metres",
+    )  # fmt: skip
+    sim.add_argument(
+        "--animate", default=None, metavar="PATH",
+        help="write an animation of the flight here (.gif, or .mp4 where ffmpeg is on PATH): "
+        "the spinning planform along the path, in 3D, with the thrower and the ground",
+    )  # fmt: skip
     sim.add_argument(
         "--track-csv", default=None,
         help="write the flight as a synthetic track (CSV: t [s], x, y, z, sigma [m])",
@@ -674,10 +958,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=0, help="synthetic track noise seed")
     sim.set_defaults(run=_simulate)
 
-    fitting = commands.add_parser(
-        "fit",
-        allow_abbrev=False,
-        help="fit design and release numbers to an observed track (least squares)",
+    fitting = _command(
+        commands, "fit", "fit design and release numbers to an observed track (least squares)"
     )
     fitting.add_argument(
         "tracks", nargs="+",
@@ -716,16 +998,17 @@ def build_parser() -> argparse.ArgumentParser:
     fitting.add_argument("--quiet", action="store_true", help="no progress line")
     fitting.set_defaults(run=_fit)
 
-    optimize = commands.add_parser(
-        "optimize",
-        allow_abbrev=False,
-        help="design optimisation studies (default: redesign the V-boomerang)",
+    optimize = _command(
+        commands, "optimize", "design optimisation studies (default: redesign the V-boomerang)"
     )
     optimize.add_argument("--design", default="vassberg_v", help="TOML file or built-in name")
     optimize.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
     optimize.add_argument(
-        "--study", default="redesign", help="redesign (default), joint, sweep or robust"
-    )
+        "--study", default="redesign", choices=list(STUDIES),
+        help="redesign: the V-boomerang redesigned for a 10-15 m return (the main job); "
+        "joint: design and throw together; sweep: C_l0 and mass, vmapped; robust: the "
+        "design for the smallest mean catch error over scattered throws",
+    )  # fmt: skip
     optimize.add_argument(
         "--iterations", type=int, default=None, metavar="N",
         help="iterations of every optimiser stage of the study (>= 2; default: each "
@@ -742,10 +1025,42 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--quiet", action="store_true", help="no progress bar")
     optimize.set_defaults(run=_optimize)
 
-    carlo = commands.add_parser(
-        "montecarlo",
-        allow_abbrev=False,
-        help="catch probability over scattered throws and winds (vmapped)",
+    compare = _command(commands, "compare", "designs side by side: their theory numbers and "
+                       "their flights of the same throw, overlaid")  # fmt: skip
+    compare.add_argument("designs", nargs="+", metavar="DESIGN",
+                         help="TOML files or built-in names (two or more)")  # fmt: skip
+    _add_throw_arguments(compare, design=False)
+    add_model_arguments(compare, "averaged")
+    compare.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
+    compare.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
+    compare.add_argument("--out", default="out/compare", help="output folder")
+    compare.add_argument("--json", action="store_true", help="print compare.json to stdout")
+    compare.set_defaults(run=_compare)
+
+    draw = _command(commands, "draw", "the planform as a 1:1 cutting template (SVG, DXF in mm, "
+                    "PNG preview)")  # fmt: skip
+    draw.add_argument("design", help="TOML file or built-in name (an optimised design too)")
+    draw.add_argument("--coefficient-set", default=None, help="airfoil set, e.g. 2d or 3d")
+    draw.add_argument(
+        "--handedness", choices=("right", "left"), default=None,
+        help="draw the design's right- or left-handed twin (default: the design file's)",
+    )  # fmt: skip
+    draw.add_argument(
+        "--out", default="out/draw/",
+        help="a folder (ending in /: files named after the design) or the files' stem",
+    )  # fmt: skip
+    draw.add_argument("--formats", default="svg,dxf,png", help="comma-separated: svg, dxf, png")
+    draw.set_defaults(run=_draw)
+
+    new = _command(commands, "new-design", "write a commented template design file to start "
+                   "from (every key, its unit, allowed range and default)")  # fmt: skip
+    new.add_argument("name", help="the design's name (also the file's, NAME.toml)")
+    new.add_argument("--out", default=None, help="the file to write (default: NAME.toml)")
+    new.add_argument("--force", action="store_true", help="replace an existing file")
+    new.set_defaults(run=_new_design)
+
+    carlo = _command(
+        commands, "montecarlo", "catch probability over scattered throws and winds (vmapped)"
     )
     _add_throw_arguments(carlo, release_height=1.3)
     carlo.add_argument(

@@ -33,6 +33,37 @@ def _per_blade(value):
     return jnp.atleast_1d(jnp.asarray(value, dtype=float))
 
 
+#: The allowed range of each `Airfoil` number (`check_range`'s limits, SI).
+AIRFOIL_RANGES = {
+    "cl0": dict(low=-2.0, high=2.0),
+    "cl_alpha": dict(low=0.0, high=4 * np.pi, unit="/rad"),
+    "cd0": dict(low=0.0, high=1.0, low_open=False),
+    "cd_alpha2": dict(low=0.0, high=20.0, low_open=False, unit="/rad^2"),
+    "thickness_ratio": dict(low=0.0, high=0.5),
+    "max_thickness_x": dict(low=0.25, high=0.75),
+    "cl_max": dict(low=0.0, high=3.0, low_open=False),
+    "alpha_stall": dict(low=0.0, high=30 * DEGREE, low_open=False, **_DEG),
+    "cd90": dict(low=0.5, high=3.0),
+    "inflow_gain": dict(low=0.0, high=5.0),
+    "cm0": dict(low=-0.5, high=0.5),
+    "cm_alpha": dict(low=-2.0, high=2.0, unit="/rad"),
+}
+#: The allowed range of each blade's `Planform` numbers (`check_range`'s limits, SI).
+PLANFORM_RANGES = {
+    "span": dict(low=0.0, high=5.0, unit="m"),
+    "root_chord": dict(low=0.0, high=1.0, unit="m"),
+    "taper": dict(low=0.0, high=1.0, high_open=False),
+    "arm_angle": dict(low=-360 * DEGREE, high=360 * DEGREE, **_DEG),
+    "sweep": dict(low=-80 * DEGREE, high=80 * DEGREE, **_DEG),
+    "offset": dict(low=-1.0, high=1.0, unit="m"),
+    "root_radius": dict(low=0.0, high=1.0, low_open=False, unit="m"),
+    "twist": dict(low=-30 * DEGREE, high=30 * DEGREE, low_open=False, high_open=False, **_DEG),
+    "dihedral": dict(low=-30 * DEGREE, high=30 * DEGREE, low_open=False, high_open=False, **_DEG),
+}
+#: The allowed range of the material density (SI).
+DENSITY_RANGE = dict(low=0.0, high=25000.0, unit="kg/m^3")
+
+
 class Airfoil(eqx.Module):
     """Section aerodynamics (linear lift, parabolic drag polar) and section shape.
 
@@ -73,21 +104,8 @@ class Airfoil(eqx.Module):
     inflow_gain: Float[Array, ""] = eqx.field(converter=_scalar, default=1.0)
 
     def __check_init__(self):
-        check_range("airfoil.cl0", self.cl0, low=-2.0, high=2.0)
-        check_range("airfoil.cl_alpha", self.cl_alpha, low=0.0, high=4 * np.pi, unit="/rad")
-        check_range("airfoil.cd0", self.cd0, low=0.0, high=1.0, low_open=False)
-        check_range("airfoil.cd_alpha2", self.cd_alpha2, low=0.0, high=20.0, low_open=False)
-        check_range("airfoil.thickness_ratio", self.thickness_ratio, low=0.0, high=0.5)
-        check_range("airfoil.max_thickness_x", self.max_thickness_x, low=0.25, high=0.75)
-        check_range("airfoil.cl_max", self.cl_max, low=0.0, high=3.0, low_open=False)
-        check_range(
-            "airfoil.alpha_stall", self.alpha_stall, low=0.0, high=30 * DEGREE,
-            low_open=False, **_DEG,
-        )  # fmt: skip
-        check_range("airfoil.cd90", self.cd90, low=0.5, high=3.0)
-        check_range("airfoil.inflow_gain", self.inflow_gain, low=0.0, high=5.0)
-        check_range("airfoil.cm0", self.cm0, low=-0.5, high=0.5)
-        check_range("airfoil.cm_alpha", self.cm_alpha, low=-2.0, high=2.0, unit="/rad")
+        for name, limits in AIRFOIL_RANGES.items():
+            check_range(f"airfoil.{name}", getattr(self, name), **limits)
 
 
 class Planform(eqx.Module):
@@ -127,22 +145,7 @@ class Planform(eqx.Module):
                     f"planform.{name} has {shape[0]} entries but span has {n_blades[0]}; "
                     "give one value per blade"
                 )
-        fields = {
-            "span": dict(low=0.0, high=5.0, unit="m"),
-            "root_chord": dict(low=0.0, high=1.0, unit="m"),
-            "taper": dict(low=0.0, high=1.0, high_open=False),
-            "arm_angle": dict(low=-360 * DEGREE, high=360 * DEGREE, **_DEG),
-            "sweep": dict(low=-80 * DEGREE, high=80 * DEGREE, **_DEG),
-            "offset": dict(low=-1.0, high=1.0, unit="m"),
-            "root_radius": dict(low=0.0, high=1.0, low_open=False, unit="m"),
-            "twist": dict(
-                low=-30 * DEGREE, high=30 * DEGREE, low_open=False, high_open=False, **_DEG
-            ),
-            "dihedral": dict(
-                low=-30 * DEGREE, high=30 * DEGREE, low_open=False, high_open=False, **_DEG
-            ),
-        }
-        for name, limits in fields.items():
+        for name, limits in PLANFORM_RANGES.items():
             if getattr(self, name) is None:
                 continue
             values = concrete(getattr(self, name))
@@ -218,7 +221,7 @@ class Design(eqx.Module):
     def __check_init__(self):
         if self.handedness not in (1, -1):
             raise DesignError(f"handedness = {self.handedness!r}; allowed: 1 (right), -1 (left)")
-        check_range("material.density", self.density, low=0.0, high=25000.0, unit="kg/m^3")
+        check_range("material.density", self.density, **DENSITY_RANGE)
         if self.mass_override is not None:
             o = self.mass_override
             check_range("mass_override.mass", o.mass, low=0.0, high=50.0, unit="kg")

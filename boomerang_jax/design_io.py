@@ -21,6 +21,7 @@ import numpy as np
 
 from .design import Airfoil, Ballast, Design, Planform, Reference, no_ballast
 from .mass import MassProperties, mirror_mass_properties
+from .outputs import atomic_write_text
 from .units import DEGREE, UNITS_BY_DIMENSION
 from .validation import DesignError
 
@@ -298,6 +299,26 @@ class _Reader:
         return out
 
 
+def _source_path(source) -> Path:
+    """The file of a design given as a path or a built-in design's name."""
+    path = Path(source)
+    if not path.suffix and not path.exists():
+        path = design_path(str(source))
+    return path
+
+
+SI_UNITS = {"length": "m", "mass": "kg", "angle": "rad"}
+
+
+def design_units(source) -> dict[str, str]:
+    """The ``[units]`` of a design file or built-in design (``length``, ``mass``,
+    ``angle``; SI where the file names none), e.g. to write a derived design in the
+    units of the file it came from. The file must load (`load_design`)."""
+    load_design(source)
+    with open(_source_path(source), "rb") as f:
+        return SI_UNITS | tomllib.load(f).get("units", {})
+
+
 def load_design(source, coefficient_set: str | None = None) -> Design:
     """Load a design from a TOML file path, or a built-in design by name.
 
@@ -305,15 +326,22 @@ def load_design(source, coefficient_set: str | None = None) -> Design:
     (e.g. ``"2d"`` or ``"3d"`` for the paper's Eqns 74 and 75); by default the file's
     ``airfoil.coefficient_set``.
     """
-    path = Path(source)
-    if not path.suffix and not path.exists():
-        path = design_path(str(source))
+    path = _source_path(source)
     where = path.name
+    if path.is_dir():
+        raise DesignError(f"design {str(path)!r} is a folder; give a design file (.toml)")
     try:
         with open(path, "rb") as f:
             data = tomllib.load(f)
     except FileNotFoundError:
         raise DesignError(f"design file {str(path)!r} does not exist") from None
+    except UnicodeDecodeError as error:
+        raise DesignError(
+            f"{where}: not UTF-8 text (byte {error.object[error.start]:#04x} at offset "
+            f"{error.start}); TOML files are UTF-8"
+        ) from None
+    except OSError as error:
+        raise DesignError(f"design file {str(path)!r}: {error.strerror or error}") from None
     except tomllib.TOMLDecodeError as error:
         raise DesignError(f"{where}: not valid TOML ({error})") from None
     unknown = set(data) - TOP_LEVEL
@@ -405,18 +433,68 @@ def _design_from_dict(data: dict, reader: _Reader, coefficient_set: str | None) 
     )
 
 
-def _toml_value(x) -> str:
-    array = np.asarray(x, dtype=float)
+def _toml_value(x, text=None) -> str:
+    """A number or nested list as TOML, each number as ``text(number)`` (default: the
+    shortest text that reads back as the same number at its own precision, float32 or
+    float64)."""
+    array = np.asarray(x)
+    if not np.issubdtype(array.dtype, np.floating):
+        array = array.astype(float)
     if array.ndim == 0:
-        return repr(float(array))
-    return "[" + ", ".join(_toml_value(v) for v in array) + "]"
+        return (text or (lambda v: _shortest(v, 1.0)))(array)
+    return "[" + ", ".join(_toml_value(v, text) for v in array) + "]"
 
 
-def design_to_toml(design: Design, description: str = "", source: str = "") -> str:
-    """The design as a design file (SI units, every number written exactly), readable
-    by `load_design`."""
+def _shortest(si, factor: float) -> str:
+    """``si / factor`` in the fewest significant digits that read back (times
+    ``factor``, at ``si``'s own precision) as exactly ``si``, e.g. 12.0 rather than
+    11.999999999999998 (and 0.546 for a float32 0.546, not 0.5460000038146973)."""
+    si = np.asarray(si)
+    dtype = si.dtype if np.issubdtype(si.dtype, np.floating) else np.float64
+    value = float(si) / factor
+    if not np.isfinite(value):
+        return {True: "inf", False: "-inf"}[value > 0] if np.isinf(value) else "nan"
+    for digits in range(1, 18):
+        text = f"{value:.{digits}g}"
+        if np.asarray(float(text) * factor, dtype=dtype) == si.astype(dtype):
+            break
+    else:
+        text = repr(value)
+    return text if any(c in text for c in ".en") else f"{text}.0"
+
+
+def _unit_of(dimension: str, units: dict[str, str]) -> str:
+    """The unit a design file with ``[units]`` ``units`` reads a plain number of
+    ``dimension`` in (`_Reader`)."""
+    length, mass, angle = units["length"], units["mass"], units["angle"]
+    return {
+        "length": length, "mass": mass, "angle": angle, "area": f"{length}^2",
+        "density": f"{mass}/{length}^3", "inertia": f"{mass}*{length}^2",
+    }.get(dimension, next(iter(UNITS_BY_DIMENSION[dimension])))  # fmt: skip
+
+
+def design_to_toml(design: Design, description: str = "", source: str = "", *,
+                   units: dict[str, str] | None = None, name: str | None = None,
+                   comment: str = "") -> str:  # fmt: skip
+    """The design as a design file readable by `load_design`: in SI units (every number
+    written exactly), or in ``units`` (``{"length", "mass", "angle"}``, e.g. those of
+    the file it came from, `design_units`; each number then round-trips to rounding),
+    named ``name`` (default: the design's), with ``comment`` as ``#`` lines on top."""
     design = jax_to_numpy(design)
-    lines = [f"name = {_quote(design.name)}"]
+    units = SI_UNITS if units is None else SI_UNITS | dict(units)
+    for dimension, unit in units.items():
+        if dimension not in SI_UNITS or unit not in UNITS_BY_DIMENSION[dimension]:
+            raise DesignError(f"units.{dimension} = {unit!r}; allowed: " + ", ".join(
+                UNITS_BY_DIMENSION.get(dimension, SI_UNITS)))  # fmt: skip
+    fields = {**AIRFOIL_FIELDS, **BLADE_FIELDS, **REFERENCE_FIELDS, **MASS_FIELDS}
+
+    def number(key: str, value, dimension: str | None = None) -> str:
+        dimension = dimension or fields[key][0]
+        factor = UNITS_BY_DIMENSION[dimension][_unit_of(dimension, units)]
+        return _toml_value(value, lambda si: _shortest(si, factor))
+
+    lines = [f"# {line}".rstrip() for line in comment.splitlines()]
+    lines += [f"name = {_quote(design.name if name is None else name)}"]
     if description:
         lines.append(f"description = {_quote(description)}")
     if source:
@@ -425,40 +503,59 @@ def design_to_toml(design: Design, description: str = "", source: str = "") -> s
         f'handedness = "{"right" if design.handedness > 0 else "left"}"',
         "",
         "[units]",
-        'length = "m"',
-        'mass = "kg"',
-        'angle = "rad"',
+        *(f"{dimension} = {_quote(unit)}" for dimension, unit in units.items()),
         "",
         "[airfoil]",
     ]
-    lines += [f"{k} = {_toml_value(getattr(design.airfoil, k))}" for k in AIRFOIL_FIELDS]
-    lines += ["", "[material]", f"density = {_toml_value(design.density)}"]
+    lines += [f"{k} = {number(k, getattr(design.airfoil, k))}" for k in AIRFOIL_FIELDS]
+    lines += ["", "[material]", f"density = {number('density', design.density, 'density')}"]
     p = design.planform
     for i in range(p.n_blades):
         lines += ["", "[[blades]]"]
         values = {k: p.dihedral_angles if k == "dihedral" else getattr(p, k) for k in BLADE_FIELDS}
-        lines += [f"{k} = {_toml_value(v[i])}" for k, v in values.items()]
+        lines += [f"{k} = {number(k, v[i])}" for k, v in values.items()]
     if design.reference is not None:
         lines += ["", "[reference]"]
-        lines += [f"{k} = {_toml_value(getattr(design.reference, k))}" for k in REFERENCE_FIELDS]
+        lines += [f"{k} = {number(k, getattr(design.reference, k))}" for k in REFERENCE_FIELDS]
     if design.mass_override is not None:
         override = design.mass_override
         if design.handedness < 0:  # stored mirrored; the file holds the right-handed form
             override = mirror_mass_properties(override)
         lines += ["", "[mass_override]"]
-        lines += [f"{k} = {_toml_value(getattr(override, k))}" for k in MASS_FIELDS]
+        lines += [f"{k} = {number(k, getattr(override, k))}" for k in MASS_FIELDS]
     for m, position in zip(design.ballast.mass, design.ballast.position, strict=True):
-        lines += ["", "[[ballast]]", f"mass = {_toml_value(m)}"]
-        lines.append(f"position = {_toml_value(position)}")
+        lines += ["", "[[ballast]]", f"mass = {number('mass', m, 'mass')}"]
+        lines.append(f"position = {number('position', position, 'length')}")
     return "\n".join(lines) + "\n"
 
 
-def save_design(design: Design, path, description: str = "", source: str = "") -> Path:
-    """Write ``design`` to a design file at ``path`` (see `design_to_toml`)."""
+def save_design(design: Design, path, description: str = "", source: str = "",
+                **written) -> Path:  # fmt: skip
+    """Write ``design`` to a design file at ``path``, written as `design_to_toml`
+    (``units``, ``name``, ``comment``) says."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(design_to_toml(design, description, source))
+    atomic_write_text(path, design_to_toml(design, description, source, **written))
     return path
+
+
+def derived_design_header(command: str, design: Design, units: dict[str, str]) -> dict:
+    """`save_design`'s keywords for a design a command derived from ``design``: the
+    source file's ``units``, a new name (``<name>-<command's last word>``) and a
+    comment saying where it came from."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        package = f"boomerang-jax {version('boomerang-jax')}"
+    except PackageNotFoundError:
+        package = "boomerang-jax"
+    base = design.name.split(" (")[0]
+    when = datetime.date.today().isoformat()
+    return {
+        "units": units,
+        "name": f"{base}-{command.split()[-1]}",
+        "comment": f"Written by `{command}` ({package}, {when}) from the design {design.name},\n"
+        f"in the units of its file ({', '.join(units.values())}). Load it with --design.",
+    }
 
 
 def _quote(text: str) -> str:

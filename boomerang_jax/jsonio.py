@@ -42,7 +42,6 @@ def dumps(data, indent: int | None = 2) -> str:
 
 def write_json(data, path) -> Path:
     """Write ``data`` as indented strict JSON to ``path`` (folders made as needed)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(dumps(data) + "\n")
-    return path
+    from .outputs import atomic_write_text
+
+    return atomic_write_text(path, dumps(data) + "\n")

@@ -153,6 +153,24 @@ NUMBERS = (
 )  # fmt: skip
 
 
+#: The unit of each sampled number and outcome in ``throws.csv``, and the SI value of
+#: one of it (angles in degrees there; SI inside).
+CSV_UNITS = {
+    "speed": ("m/s", 1.0), "chi": ("1", 1.0), "spin": ("rad/s", 1.0),
+    "inclination": ("deg", DEGREE), "elevation": ("deg", DEGREE), "aim": ("deg", DEGREE),
+    "angle_of_attack": ("deg", DEGREE), "release_height": ("m", 1.0),
+    "wind_speed": ("m/s", 1.0), "wind_toward": ("deg", DEGREE), "catch_error": ("m", 1.0),
+    "flight_time": ("s", 1.0), "max_distance": ("m", 1.0), "max_height": ("m", 1.0),
+    "end_x": ("m", 1.0), "end_y": ("m", 1.0), "end_z": ("m", 1.0),
+}  # fmt: skip
+
+
+def probability_text(p: float) -> str:
+    """A probability for a plot title or a line of text: four decimals, or two
+    significant figures below 0.001 (so that a small interval is not printed as 0)."""
+    return "0" if p == 0 else f"{p:.4f}" if p >= 1e-3 else f"{p:.2g}"
+
+
 class ThrowScatter(eqx.Module):
     """How a thrower's throws scatter (SI: m/s, rad, m). ``None`` keeps the base
     throw's number; ``chi`` and ``spin`` are alternatives (``chi`` links spin to speed).
@@ -400,14 +418,23 @@ def _expected_flight_time(design, base, samples, options, size, progress):
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054):
-    """Wilson score interval of a binomial proportion (95% by default)."""
+    """Wilson score interval of a binomial proportion (95% by default).
+
+    Each bound ``c -+ h`` (centre ``c``, half-width ``h``) is computed as
+    ``(c^2 - h^2) / (c + h)``, with ``c^2 - h^2 = p^2 / (1 + z^2 / n)`` (and the same
+    for ``1 - p`` above), so that no cancellation leaves rounding error where a bound is
+    0 or 1: no successes gives exactly 0, all successes exactly 1."""
     if n == 0:
         return (0.0, 1.0)
+
+    def lower(p):
+        denominator = 1 + z * z / n
+        centre = (p + z * z / (2 * n)) / denominator
+        half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
+        return p * p / denominator / (centre + half)
+
     p = successes / n
-    denominator = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denominator
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    return (lower(p), 1.0 - lower(1.0 - p))
 
 
 def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | None = None):
@@ -529,11 +556,13 @@ def cvar(errors, level: float = 0.8, valid=None):
 
 
 def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
-    """``summary.json``, ``throws.csv`` (one row per throw: the sampled numbers, SI, and
-    the outcomes; an invalid throw's outcomes are ``nan`` and its status "invalid
-    throw: <rule>"), the landing-point scatter and the catch-error histogram."""
+    """``summary.json``, ``throws.csv`` (one row per throw: the sampled numbers and the
+    outcomes, each column headed with its unit, `CSV_UNITS`: angles in degrees, the
+    rest SI; an invalid throw's outcomes are ``nan`` and its status "invalid throw:
+    <rule>"), the landing-point scatter and the catch-error histogram."""
     from pathlib import Path
 
+    from .outputs import atomic_write_text
     from .plotting import save_figure, subplots, write_json
 
     out = Path(out)
@@ -549,11 +578,13 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
         ]
     )
     names = list(columns)
-    lines = [",".join(names)]
+    scale = {k: CSV_UNITS[k][1] for k in names if k != "status"}
+    lines = [",".join(f"{k} [{CSV_UNITS[k][0]}]" if k in scale else k for k in names)]
     for i in range(o["catch_error"].shape[0]):
-        lines.append(",".join(str(columns[k][i]) if k == "status" else repr(float(columns[k][i]))
-                              for k in names))  # fmt: skip
-    (out / "throws.csv").write_text("\n".join(lines) + "\n")
+        row = (str(columns[k][i]) if k == "status" else repr(float(columns[k][i]) / scale[k])
+               for k in names)  # fmt: skip
+        lines.append(",".join(row))
+    atomic_write_text(out / "throws.csv", "\n".join(lines) + "\n")
     write_json(summary, out / "summary.json")
 
     radius = summary["catch_radius_m"]
@@ -568,7 +599,8 @@ def write_outputs(result: MonteCarloResult, summary: dict, out) -> list:
     ax.plot([0], [0], "k*", markersize=10, label="thrower")
     lo, hi = summary["catch_probability_ci"]
     p = summary["catch_probability"]
-    title = f"end points, {summary['n']} throws: P(catch) = {p:.3f} [{lo:.3f}, {hi:.3f}]"
+    title = (f"end points, {summary['n']} throws: P(catch) = {probability_text(p)} "
+             f"[95% CI {probability_text(lo)}, {probability_text(hi)}]")  # fmt: skip
     if summary.get("invalid_throws"):
         title += f"\n({summary['invalid_throws']} invalid, not flown, counted as misses)"
     ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title=title)

@@ -40,6 +40,10 @@ def experiment_output_dir(name: str, description: str | None = None) -> Path:
     return out
 
 
+#: The figure file types the commands write (``--plot``), by suffix.
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
 def subplots(*args, **kwargs):
     """``matplotlib.pyplot.subplots`` (Agg backend, constrained layout by default)."""
     kwargs.setdefault("layout", "constrained")
@@ -47,11 +51,17 @@ def subplots(*args, **kwargs):
 
 
 def save_figure(fig, path) -> Path:
-    """Save ``fig`` as ``path`` (parent folders created) at 150 dpi and close it."""
+    """Save ``fig`` as ``path`` (parent folders created; the file type from its suffix,
+    PNG if it has none) at 150 dpi, through a temporary file renamed over ``path``, and
+    close it."""
+    from .outputs import atomic_path
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as partial:
+            fig.savefig(partial, dpi=150, format=path.suffix[1:].lower() or "png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -288,13 +298,13 @@ def _draw_circle(ax_plan, ax_3d, circle, limits, length_unit):
     ax_3d.plot(ring[:, 0], ring[:, 1], ring[:, 2], color="k", ls="--", lw=1.0)
 
 
-def _draw_wind(ax_plan, ax_front, ax_3d, wind, limits):
+def _draw_wind(ax_plan, ax_front, ax_3d, wind, limits, si: bool = False):
     """The horizontal ``wind`` ``(vx, vy)`` (m/s) as an arrow labelled with its speed
-    (mph) in the plan and front views (skipped where it points along the line of
-    sight), and as an arrow near a corner of the oblique view."""
+    (mph, or m/s with ``si``) in the plan and front views (skipped where it points along
+    the line of sight), and as an arrow near a corner of the oblique view."""
     speed = float(np.hypot(*wind))
     direction = np.asarray(wind, dtype=float) / speed
-    text = f"wind {speed / MPH:.3g} mph"
+    text = f"wind {speed:.3g} m/s" if si else f"wind {speed / MPH:.3g} mph"
     # Screen directions: plan (right = +Y, up = -X), front (right = -X).
     for ax, screen, anchor in (
         (ax_plan, (direction[1], -direction[0]), (0.13, 0.82)),
@@ -438,7 +448,7 @@ def four_view(
     if circle is not None:
         _draw_circle(ax_plan, ax_3d, circle, limits, length_unit)
     if wind is not None and np.hypot(*wind) > 0:
-        _draw_wind(ax_plan, ax_front, ax_3d, wind, limits)
+        _draw_wind(ax_plan, ax_front, ax_3d, wind, limits, si=unit == "m")
     _draw_oblique(ax_3d, series, colours, box, limits, unit)
     if legend:
         _four_view_legend(fig, series, colours, tick_every, circle, box, length_unit, unit)
@@ -543,13 +553,15 @@ def time_series(
     return list(axes[: len(panels)])
 
 
-def plot_flight(trajectories, path, design=None, throw=None, box=None, title=None) -> Path:
-    """One PNG of one or more flights: the four-view beside six key time series.
+def plot_flight(trajectories, path, design=None, throw=None, box=None, title=None,
+                si: bool = False) -> Path:  # fmt: skip
+    """One figure of one or more flights: the four-view beside eight key time series.
 
     ``trajectories``: ``{label: Trajectory}`` (or one `Trajectory`, labelled by its
     model). With ``design`` and ``throw`` the Eqn 63 circle (`flight_path_circle`) is
-    drawn; with ``throw`` its wind. ``box`` as in `four_view` (inches). Lengths in
-    inches, as the paper. Returns the path written."""
+    drawn; with ``throw`` its wind. Lengths in inches and the wind in mph, as the
+    paper, or with ``si`` in metres and m/s (speeds are m/s either way). ``box`` as in
+    `four_view`, in the same length unit. Returns the path written."""
     trajectories = _flight_dict(trajectories)
     circle = flight_path_circle(design, throw) if design is not None and throw is not None else None
     wind = None
@@ -558,12 +570,14 @@ def plot_flight(trajectories, path, design=None, throw=None, box=None, title=Non
         wind = np.asarray(throw.wind.at(release_height))[:2]
     fig = plt.figure(figsize=(19, 9.5), layout="constrained")
     left, right = fig.subfigures(1, 2, width_ratios=[1.15, 1.0])
-    four_view(left, trajectories, box=box, circle=circle, wind=wind)
+    lengths = dict(length_unit=1.0, unit="m") if si else dict(length_unit=INCH, unit="in")
+    four_view(left, trajectories, box=box, circle=circle, wind=wind, **lengths)
     time_series(
         right,
         trajectories,
         panels=("height", "distance", "speed", "theta", "alpha", "chi", "phi", "precession_rate"),
         ncols=2,
+        **lengths,
     )
     if title is not None:
         fig.suptitle(title)

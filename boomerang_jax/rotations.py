@@ -144,3 +144,13 @@ def euler_rates_from_body_rates(theta, psi, omega_b) -> Float[Array, "3"]:
     theta_dot = w1 * jnp.cos(psi) - w2 * jnp.sin(psi)
     psi_dot = w3 - phi_dot * jnp.cos(theta)
     return jnp.stack([phi_dot, theta_dot, psi_dot])
+
+
+def rot_z(angle):
+    """``R_z(angle)``, broadcast over ``angle`` (rad): ``(..., 3, 3)``."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack(
+        [jnp.stack([c, -s, zero], -1), jnp.stack([s, c, zero], -1),
+         jnp.stack([zero, zero, one], -1)], -2,
+    )  # fmt: skip

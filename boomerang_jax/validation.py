@@ -29,6 +29,21 @@ def _describe(value) -> str:
     return np.array2string(value, precision=6, separator=", ")
 
 
+def range_text(
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = True,
+    high_open: bool = True,
+    unit: str = "",
+    scale: float = 1.0,
+) -> str:
+    """`check_range`'s allowed range as text, e.g. ``(0, 1]`` or ``(-80, 80) deg``."""
+    left = "(" if low_open else "["
+    right = ")" if high_open else "]"
+    suffix = f" {unit}" if unit else ""
+    return f"{left}{low / scale:g}, {high / scale:g}{right}{suffix}"
+
+
 def check_range(
     name: str,
     value,
@@ -57,12 +72,8 @@ def check_range(
         below = entry <= low if low_open else entry < low
         above = entry >= high if high_open else entry > high
         if below or above:
-            left = "(" if low_open else "["
-            right = ")" if high_open else "]"
-            raise DesignError(
-                f"{label} = {entry / scale:g}{suffix} is outside "
-                f"{left}{low / scale:g}, {high / scale:g}{right}{suffix}"
-            )
+            allowed = range_text(low, high, low_open, high_open, unit, scale)
+            raise DesignError(f"{label} = {entry / scale:g}{suffix} is outside {allowed}")
 
 
 def check_finite(name: str, value) -> None:

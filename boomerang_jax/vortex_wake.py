@@ -58,6 +58,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .rotations import rot_z
+
 PARTS = ("own trailed", "own shed", "other bound", "other wake")
 
 
@@ -155,16 +157,6 @@ def lattice(design, n_per_blade: int) -> Lattice:
         area_weight=(node_r * jnp.abs(jnp.diff(radii, axis=1))).reshape(-1),
         sense=sense.reshape(-1),
     )
-
-
-def rot_z(angle):
-    """``R_z(angle)``, broadcast over ``angle`` (rad): ``(..., 3, 3)``."""
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack(
-        [jnp.stack([c, -s, zero], -1), jnp.stack([s, c, zero], -1),
-         jnp.stack([zero, zero, one], -1)], -2,
-    )  # fmt: skip
 
 
 def ring_parts(target, normal, wake, same, core):

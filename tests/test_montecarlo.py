@@ -80,6 +80,17 @@ def test_wilson_interval():
     z2 = 1.959963984540054**2
     np.testing.assert_allclose([lo, hi], [0.0, z2 / (10 + z2)], rtol=1e-12)
     np.testing.assert_allclose(mc.wilson_interval(50, 100), [0.40383, 0.59617], atol=1e-5)
+    # No cancellation error where a bound is 0 or 1 (a textbook c -+ h leaves ~1e-17),
+    # and the textbook form elsewhere.
+    for n in (7, 50, 2000, 100_000):
+        assert mc.wilson_interval(0, n)[0] == 0.0 and mc.wilson_interval(n, n)[1] == 1.0
+        for k in (1, n // 3, n - 1):
+            p, d = k / n, 1 + z2 / n
+            c = (p + z2 / (2 * n)) / d
+            h = np.sqrt(z2) * np.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / d
+            np.testing.assert_allclose(mc.wilson_interval(k, n), [c - h, c + h], rtol=1e-9)
+    assert mc.probability_text(0.0) == "0" and mc.probability_text(3.8e-5) == "3.8e-05"
+    assert mc.probability_text(0.07134) == "0.0713"
 
 
 def test_robust_objectives():

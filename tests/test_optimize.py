@@ -262,8 +262,10 @@ def test_optimised_flight_is_reproduced_by_boomerang_simulate(redesign_space, tm
 
 
 def test_optimize_cli_rejects_an_unknown_study(capsys):
-    assert cli.main(["optimize", "--study", "nonsense"]) == 2
-    assert "allowed: redesign, joint, sweep, robust" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["optimize", "--study", "nonsense"])
+    assert exit_.value.code == 2
+    assert "choose from 'redesign', 'joint', 'sweep', 'robust'" in capsys.readouterr().err
 
 
 # -- iteration counts of the studies' stages (issue 12) ------------------------------------------
@@ -329,8 +331,10 @@ def test_optimize_rejects_iterations_a_study_cannot_run(capsys, monkeypatch, arg
 def test_optimize_passes_every_stage_its_count(tmp_path, capsys, monkeypatch, args, counts):
     received = {}
 
-    def study(design, out, progress, stage_iterations):
+    def study(design, out, progress, stage_iterations, units):
         received.update(stage_iterations)
+        # The study's design is written in the source file's units.
+        assert units == {"length": "in", "mass": "slug", "angle": "deg"}
         return {"study": "stub", "json": str(tmp_path / "stub.json"),
                 "stage_iterations": stage_iterations}  # fmt: skip
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from boomerang_jax import objectives as obj
 from boomerang_jax import optimize as opt
-from boomerang_jax.design_io import save_design
+from boomerang_jax.design_io import SI_UNITS, derived_design_header, save_design
 from boomerang_jax.options import SimulationOptions
 from boomerang_jax.parameters import DesignSpace, Variable, validated
 from boomerang_jax.section import SectionModel
@@ -274,60 +274,92 @@ def plot_flights(flights: dict, path, title: str):
     save_figure(fig, path)
 
 
-def plot_history(history: opt.History, path, title: str):
-    """The objective and the largest constraint violation of an optimiser run."""
+def plot_history(stages: dict, path, title: str):
+    """The objective and the largest constraint violation of a study's optimiser runs,
+    ``{stage name: History}`` in the order run, one after the other on a common
+    iteration axis with each stage labelled (a stage's objective may be another
+    function than the previous stage's)."""
     from boomerang_jax.plotting import save_figure, subplots
 
     fig, (a, b) = subplots(1, 2, figsize=(10, 3.8))
-    a.semilogy(np.maximum(history.objective, 1e-6))
-    a.set(xlabel="iteration", ylabel="objective", title="objective")
-    b.semilogy(np.maximum(history.violation, 1e-8))
-    b.set(xlabel="iteration", ylabel="largest constraint violation (scaled)",
+    start = 0
+    for name, history in stages.items():
+        steps = start + np.arange(len(history.objective))
+        a.semilogy(steps, np.maximum(history.objective, 1e-6), label=name)
+        b.semilogy(steps, np.maximum(history.violation, 1e-8), label=name)
+        if start:
+            for axes in (a, b):
+                axes.axvline(start - 0.5, color="grey", lw=0.6, ls=":")
+        start += len(history.objective)
+    a.set(xlabel="iteration (all stages)", ylabel="objective", title="objective")
+    b.set(xlabel="iteration (all stages)", ylabel="largest constraint violation (scaled)",
           title="constraint violation")  # fmt: skip
+    a.legend(fontsize=8)
     fig.suptitle(title)
     save_figure(fig, path)
 
 
-def finish_optimisation(name, result, space, before, out: Path, extra: dict, models) -> dict:
-    """Save the design, plots and JSON of an optimisation study."""
+def save_study_design(design, source, study: str, folder: Path, units=None) -> Path:
+    """A study's design, ``<folder>/<study>.toml``: named, commented and written in
+    ``units`` (those of ``source``'s file; SI if None) as derived from the design
+    ``source`` (`boomerang_jax.design_io.derived_design_header`)."""
+    command = f"boomerang optimize --study {study}"
+    header = derived_design_header(command, source, SI_UNITS if units is None else units)
+    return save_design(design, folder / f"{study}.toml", description=command, **header)
+
+
+def finish_optimisation(name, result, space, before, out: Path, extra: dict, models,
+                        stages: dict | None = None, units=None) -> dict:  # fmt: skip
+    """Save the design, plots and JSON of an optimisation study (through
+    `boomerang_jax.outputs.write_or_fall_back`). ``stages``: ``{name: History}`` of
+    every optimiser run, for the history plot (default: the result's alone); ``units``
+    those of the source design's file (`save_study_design`)."""
+    from boomerang_jax.outputs import write_or_fall_back
     from boomerang_jax.plotting import write_json
 
-    out.mkdir(parents=True, exist_ok=True)
     design = validated(result.design)  # raises if anything left the allowed ranges
     validated(result.throw)
-    design_file = save_design(
-        design, out / f"{name}.toml", description=f"boomerang optimize --study {name}"
-    )
     after = {m: flight_numbers(design, result.throw, m) for m in models}
+    before_numbers = {m: flight_numbers(before[0], before[1], m) for m in models}
     flights = {
         "before": simulate(before[0], before[1], SimulationOptions(model=models[0])),
         f"after ({models[0]})": simulate(design, result.throw, SimulationOptions(model=models[0])),
     }
     for m in models[1:]:
         flights[f"after ({m})"] = simulate(design, result.throw, SimulationOptions(model=m))
-    plot_flights(flights, out / f"{name}_flights.png", f"{name}: before and after")
-    plot_history(result.history, out / f"{name}_history.png", f"{name}: {result.method}")
-    summary = {
-        "study": name,
-        "method": result.method,
-        "iterations": int(result.history.objective.shape[0]),
-        "seconds": result.history.seconds,
-        "variables": {
-            v.name: [v.lower / v.scale, v.upper / v.scale, v.unit] for v in space.variables
-        },
-        "before": {m: flight_numbers(before[0], before[1], m) for m in models},
-        "after": after,
-        "optimum": space.describe(result.z),
-        "objective": result.objective,
-        "constraints": result.constraints,
-        "feasible": result.feasible,
-        "design_file": str(design_file),
-        "reproduce": {m: simulate_command(design_file, result.throw, m) for m in models},
-        "history": result.history.as_dict(),
-        **extra,
-    }
-    write_json(summary, out / f"{name}.json")
-    return summary
+    stages = {result.method: result.history} if stages is None else stages
+
+    def write(place) -> dict:
+        folder = place(out)
+        design_file = save_study_design(design, before[0], name, folder, units)
+        plot_flights(flights, folder / f"{name}_flights.png", f"{name}: before and after")
+        plot_history(stages, folder / f"{name}_history.png", f"{name}: every stage")
+        summary = _summary(design_file)
+        write_json(summary, folder / f"{name}.json")
+        return summary
+
+    def _summary(design_file) -> dict:
+        return {
+            "study": name,
+            "method": result.method,
+            "iterations": int(result.history.objective.shape[0]),
+            "seconds": result.history.seconds,
+            "variables": {
+                v.name: [v.lower / v.scale, v.upper / v.scale, v.unit] for v in space.variables
+            },
+            "before": before_numbers,
+            "after": after,
+            "optimum": space.describe(result.z),
+            "objective": result.objective,
+            "constraints": result.constraints,
+            "feasible": result.feasible,
+            "design_file": str(design_file),
+            "reproduce": {m: simulate_command(design_file, result.throw, m) for m in models},
+            "history": result.history.as_dict(),
+            **extra,
+        }
+
+    return write_or_fall_back(write, "optimize")
 
 
 def report(summary: dict) -> list[str]:

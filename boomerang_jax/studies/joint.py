@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from boomerang_jax import optimize as opt
-from boomerang_jax.design_io import load_design, save_design
+from boomerang_jax.design_io import design_units, load_design
 from boomerang_jax.options import SimulationOptions
 from boomerang_jax.parameters import DesignSpace, Variable, validated
 from boomerang_jax.trajectory import simulate
@@ -25,6 +25,7 @@ from .common import (
     redesign_space,
     resolve_iterations,
     returning_flight,
+    save_study_design,
     screen,
     simulate_command,
 )
@@ -96,7 +97,7 @@ def _design_and_throw(design, throw, evaluate, samples, iterations, progress):
 
 
 def joint(design=None, samples=1024, out="out/joint", *,
-        iterations=None, stage_iterations=None, progress=True):  # fmt: skip
+        iterations=None, stage_iterations=None, progress=True, units=None):  # fmt: skip
     """Study 2: (a) the throw that returns the design to the hand (release angles and
     spin free, as Hubbard and Moore did by Newton iteration for one boomerang), then (b)
     design and throw together for the smallest RMS catch error over `STENCIL`'s range
@@ -106,10 +107,12 @@ def joint(design=None, samples=1024, out="out/joint", *,
     boomerang by a vertical loop, up 35 m and back down over the thrower. BFGS in
     both (stages ``throw_only`` and ``design_and_throw``, 100 iterations each;
     ``iterations`` sets both, ``stage_iterations`` named ones: `resolve_iterations`)."""
-    from boomerang_jax.plotting import write_json
+    from boomerang_jax.outputs import write_or_fall_back
 
     counts = resolve_iterations("joint", iterations, stage_iterations)
-    design = derived_mass(load_design("vassberg_v") if design is None else design)
+    if design is None:
+        design, units = load_design("vassberg_v"), design_units("vassberg_v")
+    design = derived_mass(design)
     options = SimulationOptions(model="averaged")
     out = Path(out)
 
@@ -124,17 +127,28 @@ def joint(design=None, samples=1024, out="out/joint", *,
     )  # fmt: skip
     final_design = validated(both.design)
     validated(throw_only.throw), validated(both.throw)
-    design_file = save_design(
-        final_design, out / "joint.toml", description="boomerang optimize --study joint"
-    )
     flights = {"(a) throw only": (design, throw_only.throw),
                "(b) design + throw": (final_design, both.throw)}  # fmt: skip
+    return write_or_fall_back(
+        lambda place: _write(place(out), design, final_design, flights, counts, throw_space,
+                             throw_only, space, both, options, units),
+        "optimize",
+    )  # fmt: skip
+
+
+def _write(out: Path, design, final_design, flights, counts, throw_space, throw_only, space,
+           both, options, units) -> dict:  # fmt: skip
+    """The joint study's design file, figures and JSON in ``out``."""
+    from boomerang_jax.plotting import write_json
+
+    design_file = save_study_design(final_design, design, "joint", out, units)
     factors, scans, stencil = _plot_range(flights, options, out / "joint_range.png")
     plot_flights(
         {label: simulate(d, t, options) for label, (d, t) in flights.items()},
         out / "joint_flights.png", "joint study (averaged model)",
     )  # fmt: skip
-    plot_history(both.history, out / "joint_history.png", "joint study (b): bfgs")
+    plot_history({"(a) throw only": throw_only.history, "(b) design + throw": both.history},
+                 out / "joint_history.png", "joint study: bfgs, both stages")  # fmt: skip
     summary = {
         "study": "joint",
         "design": design.name,

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from boomerang_jax import optimize as opt
-from boomerang_jax.design_io import load_design
+from boomerang_jax.design_io import design_units, load_design
 from boomerang_jax.options import SimulationOptions
 from boomerang_jax.units import INCH
 
@@ -22,7 +22,7 @@ from .common import (
 
 
 def redesign(design=None, samples=2048, out="out/redesign", *,
-        iterations=None, stage_iterations=None, progress=True):  # fmt: skip
+        iterations=None, stage_iterations=None, progress=True, units=None):  # fmt: skip
     """Study 1: redesign the V-boomerang (thickness, camber, chord) and its 60 mph throw
     for a 10-15 m flight path that returns to the hand: a seeded screen of ``samples``
     points, BFGS on the spin-averaged model (stage ``averaged``, 100 iterations), then
@@ -30,7 +30,8 @@ def redesign(design=None, samples=2048, out="out/redesign", *,
     ``iterations`` sets every stage, ``stage_iterations`` named ones
     (`resolve_iterations`)."""
     counts = resolve_iterations("redesign", iterations, stage_iterations)
-    design = load_design("vassberg_v") if design is None else design
+    if design is None:
+        design, units = load_design("vassberg_v"), design_units("vassberg_v")
     space = redesign_space(design)
     averaged = opt.Problem(space, returning_flight(SimulationOptions(model="averaged")))
     z0, losses = screen(averaged, samples)
@@ -65,6 +66,9 @@ def redesign(design=None, samples=2048, out="out/redesign", *,
         Path(out),
         extra,
         ("time-accurate", "averaged") if counts["refine"] else ("averaged", "time-accurate"),
+        units=units,
+        stages={"averaged (bfgs)": stage1.history}
+        | ({"refine (adam, time-accurate)": result.history} if counts["refine"] else {}),
     )
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from boomerang_jax import objectives as obj
 from boomerang_jax import optimize as opt
-from boomerang_jax.design_io import load_design, save_design
+from boomerang_jax.design_io import design_units, load_design
 from boomerang_jax.options import SimulationOptions
 from boomerang_jax.parameters import validated
 
@@ -19,6 +19,7 @@ from .common import (
     redesign_space,
     resolve_iterations,
     returning_flight,
+    save_study_design,
     screen,
     simulate_command,
 )
@@ -29,7 +30,7 @@ KEEP = ("catch_probability", "catch_probability_ci", "mean_catch_error_m", "fail
 
 
 def robust(design=None, samples=2048, crn=64, fresh=2000, out="out/robust", *,
-        iterations=None, stage_iterations=None, progress=True):  # fmt: skip
+        iterations=None, stage_iterations=None, progress=True, units=None):  # fmt: skip
     """Robust redesign: study 1's returning design and throw (screen + BFGS on the
     averaged model), then design and nominal throw together for the smallest mean
     catch error over ``crn`` common-random-number throws of
@@ -39,10 +40,12 @@ def robust(design=None, samples=2048, crn=64, fresh=2000, out="out/robust", *,
     (stages ``nominal`` and ``robust``, 40 iterations each; ``iterations`` sets both,
     ``stage_iterations`` named ones: `resolve_iterations`)."""
     from boomerang_jax import montecarlo as mc
+    from boomerang_jax.outputs import write_or_fall_back
     from boomerang_jax.plotting import write_json
 
     counts = resolve_iterations("robust", iterations, stage_iterations)
-    design = load_design("vassberg_v") if design is None else design
+    if design is None:
+        design, units = load_design("vassberg_v"), design_units("vassberg_v")
     space = redesign_space(design)
     options = SimulationOptions(model="averaged")
     nominal_problem = opt.Problem(space, returning_flight(options))
@@ -54,41 +57,47 @@ def robust(design=None, samples=2048, crn=64, fresh=2000, out="out/robust", *,
     result = opt.bfgs(problem, iterations=counts["robust"], z0=nominal.z, progress=progress)
     final_design = validated(result.design)
     validated(result.throw)
-    out = Path(out)
-    design_file = save_design(
-        final_design, out / "robust.toml", description="boomerang optimize --study robust"
-    )
     before_run, before = _measured(nominal.design, nominal.throw, fresh, options)
     after_run, after = _measured(final_design, result.throw, fresh, options)
-    _plot_catch_errors(
-        (("nominal optimum", before_run, before), ("robust", after_run, after)), fresh,
-        out / "robust_catch_error.png",
-    )  # fmt: skip
-    summary = {
-        "study": "robust",
-        "stage_iterations": counts,
-        "scatter": {"kind": "realistic_scatter", "std_si": scatter.spreads()},
-        "common_random_numbers": crn,
-        "fresh_samples": fresh,
-        "nominal": {
-            "optimum": space.describe(nominal.z),
-            "catch_error_m": nominal.objective,
-            "fresh": {k: before[k] for k in KEEP},
-        },  # fmt: skip
-        "robust": {
-            "optimum": space.describe(result.z),
-            "mean_catch_error_crn_m": result.objective,
-            "constraints": result.constraints,
-            "feasible": result.feasible,
-            "nominal_flight": flight_numbers(final_design, result.throw, "averaged"),
-            "fresh": {k: after[k] for k in KEEP},
-        },  # fmt: skip
-        "design_file": str(design_file),
-        "reproduce": simulate_command(design_file, result.throw, "averaged"),
-        "history": result.history.as_dict(),
-    }
-    write_json(summary, out / "robust.json")
-    return summary
+    nominal_flight = flight_numbers(final_design, result.throw, "averaged")
+
+    def write(place) -> dict:
+        folder = place(Path(out))
+        design_file = save_study_design(final_design, design, "robust", folder, units)
+        _plot_catch_errors(
+            (("nominal optimum", before_run, before), ("robust", after_run, after)), fresh,
+            folder / "robust_catch_error.png",
+        )  # fmt: skip
+        summary = _summary(design_file)
+        write_json(summary, folder / "robust.json")
+        return summary
+
+    def _summary(design_file) -> dict:
+        return {
+            "study": "robust",
+            "stage_iterations": counts,
+            "scatter": {"kind": "realistic_scatter", "std_si": scatter.spreads()},
+            "common_random_numbers": crn,
+            "fresh_samples": fresh,
+            "nominal": {
+                "optimum": space.describe(nominal.z),
+                "catch_error_m": nominal.objective,
+                "fresh": {k: before[k] for k in KEEP},
+            },  # fmt: skip
+            "robust": {
+                "optimum": space.describe(result.z),
+                "mean_catch_error_crn_m": result.objective,
+                "constraints": result.constraints,
+                "feasible": result.feasible,
+                "nominal_flight": nominal_flight,
+                "fresh": {k: after[k] for k in KEEP},
+            },  # fmt: skip
+            "design_file": str(design_file),
+            "reproduce": simulate_command(design_file, result.throw, "averaged"),
+            "history": result.history.as_dict(),
+        }
+
+    return write_or_fall_back(write, "optimize")
 
 
 def _throw_numbers(design, throw) -> dict:

@@ -20,12 +20,14 @@ TITLES = ("Eqn 63 path radius (m)", "simulated path radius (m, circle fit)", "ca
 
 
 def sweep(design=None, n=15, out="out/sweep", *,
-        iterations=None, stage_iterations=None, progress=True):  # fmt: skip
+        iterations=None, stage_iterations=None, progress=True, units=None):  # fmt: skip
     """Study 3: Eqn 63's radius, the simulated path radius and the catch error of the
     paper's throw (from chest height) over a grid of C_l0 and mass (``mass`` scales
     Table II's mass and inertia; a design without an override sweeps density), all
-    vmapped, with their gradients as arrows. No optimiser: ``iterations`` or
+    vmapped, with their gradients as arrows (``units`` is accepted for a common
+    signature with the other studies: the sweep writes no design). No optimiser: ``iterations`` or
     ``stage_iterations`` given raise `DesignError` (`resolve_iterations`)."""
+    from boomerang_jax.outputs import write_or_fall_back
     from boomerang_jax.plotting import write_json
 
     resolve_iterations("sweep", iterations, stage_iterations)
@@ -38,26 +40,34 @@ def sweep(design=None, n=15, out="out/sweep", *,
     second_values = np.linspace(0.5 * base, 1.5 * base, n)
     grid = np.stack(np.meshgrid(cl0, second_values, indexing="xy"), -1).reshape(-1, 2)
     values, jacobians = _outcomes_and_gradients(space, grid)
-    _plot(design.name, second, cl0, second_values, grid, values, jacobians, Path(out))
     shape = (n, n)
-    summary = {
-        "study": "sweep",
-        "design": design.name,
-        "variables": ["cl0", second],
-        "cl0": cl0.tolist(),
-        second: second_values.tolist(),
-        "eqn63_radius_m": values[:, 0].reshape(shape).tolist(),
-        "track_radius_m": values[:, 1].reshape(shape).tolist(),
-        "catch_error_m": values[:, 2].reshape(shape).tolist(),
-        "gradients": {
-            "d_track_radius": jacobians[:, 1, :].reshape(shape + (2,)).tolist(),
-            "d_catch_error": jacobians[:, 2, :].reshape(shape + (2,)).tolist(),
-        },
-        "nan_gradients": int(np.sum(~np.isfinite(jacobians))),
-        "json": str(Path(out) / "sweep.json"),
-    }
-    write_json(summary, Path(out) / "sweep.json")
-    return summary
+
+    def write(place) -> dict:
+        folder = place(Path(out))
+        _plot(design.name, second, cl0, second_values, grid, values, jacobians, folder)
+        summary = _summary(folder)
+        write_json(summary, folder / "sweep.json")
+        return summary
+
+    def _summary(folder) -> dict:
+        return {
+            "study": "sweep",
+            "design": design.name,
+            "variables": ["cl0", second],
+            "cl0": cl0.tolist(),
+            second: second_values.tolist(),
+            "eqn63_radius_m": values[:, 0].reshape(shape).tolist(),
+            "track_radius_m": values[:, 1].reshape(shape).tolist(),
+            "catch_error_m": values[:, 2].reshape(shape).tolist(),
+            "gradients": {
+                "d_track_radius": jacobians[:, 1, :].reshape(shape + (2,)).tolist(),
+                "d_catch_error": jacobians[:, 2, :].reshape(shape + (2,)).tolist(),
+            },
+            "nan_gradients": int(np.sum(~np.isfinite(jacobians))),
+            "json": str(folder / "sweep.json"),
+        }
+
+    return write_or_fall_back(write, "optimize")
 
 
 def _outcomes_and_gradients(space: DesignSpace, grid: np.ndarray):
