@@ -299,6 +299,7 @@ def _montecarlo(args) -> int:
     throw = _throw_from_args(args, design)
     scatter = mc.realistic_scatter(throw, design)
     options = SimulationOptions(model=_model_from_args(args), **_air_and_gravity(args))
+    options = mc.options_for(args.fidelity, options)
     result = mc.run(
         design, throw, scatter, args.n, jax.random.key(args.seed), options,
         chunk=args.chunk, progress=not args.quiet,
@@ -312,6 +313,8 @@ def _montecarlo(args) -> int:
     summary["design"] = design.name
     summary["throw"] = _throw_record(throw)
     summary["inflow"] = args.inflow
+    summary["fidelity"] = {"preset": args.fidelity, **{k: getattr(options, k) for k in
+                           ("n_per_blade", "rtol", "atol")}}  # fmt: skip
     summary["scatter"] = {"kind": "realistic_scatter", "std_si": scatter.spreads()}
     paths = write_or_fall_back(
         lambda place: mc.write_outputs(result, summary, place(args.out)), "montecarlo"
@@ -320,8 +323,8 @@ def _montecarlo(args) -> int:
         print(jsonio.dumps(summary, indent=2))
     else:
         lo, hi = summary["catch_probability_ci"]
-        print(f"{args.n} throws ({args.model}, inflow {args.inflow}, {summary['devices']} "
-              f"device(s)) of {design.name}")  # fmt: skip
+        print(f"{args.n} throws ({args.model}, {args.fidelity} fidelity, inflow {args.inflow}, "
+              f"{summary['devices']} device(s)) of {design.name}")  # fmt: skip
         print(
             f"catch probability (error < {args.catch_radius_m:g} m): "
             f"{mc.probability_text(summary['catch_probability'])}  "
@@ -881,6 +884,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .fit import LOSSES, SCREEN_KEPT
     from .inflow import INFLOW_KINDS
     from .models import MODELS
+    from .montecarlo import FIDELITIES
     from .studies import STUDIES
 
     def add_model_arguments(command, default_model):
@@ -1069,6 +1073,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     carlo.add_argument("--seed", type=int, default=0, help="jax.random seed")
     add_model_arguments(carlo, "averaged")
+    carlo.add_argument(
+        "--fidelity", choices=list(FIDELITIES), default="exact",
+        help="solver preset (boomerang_jax.montecarlo.FIDELITIES): exact, the default "
+        "settings, for design work; fast, 3 elements a blade at rtol 1e-5, for throughput",
+    )  # fmt: skip
     carlo.add_argument("--catch-radius-m", type=float, default=1.0, help="a catch: error below")
     carlo.add_argument("--chunk", type=int, default=1024, help="throws per compiled batch")
     carlo.add_argument("--out", default="out/montecarlo", help="output folder")

@@ -36,6 +36,7 @@ rule. A scatter with no valid throw at all is an error.
 """
 
 import abc
+import dataclasses
 import math
 import sys
 import time
@@ -277,6 +278,32 @@ def first_violations(design, base: Throw, numbers: dict) -> np.ndarray:
     return first.astype(str)
 
 
+#: Named Monte-Carlo fidelity presets: the `SimulationOptions` settings each replaces
+#: (the same for both models). ``exact`` is the options as given (the defaults: 6
+#: blade elements a blade, rtol = atol = 1e-6), for design work. ``fast`` is for
+#: throughput: 3 elements a blade and rtol = atol = 1e-5, the cheapest setting that
+#: ``experiments/averaged_cost.py`` priced (the averaged flight 24x cheaper per
+#: flight, its landing 9 mm from the converged flight), applied to the time-accurate
+#: model too. What it costs in outcomes is measured, not assumed:
+#: ``python experiments/benchmark.py --mc-fidelity`` flies the same 10^4 throws with
+#: both presets (catch probabilities with their Wilson intervals, mean catch error)
+#: and times both (README, Monte-Carlo).
+FIDELITIES = {
+    "exact": {},
+    "fast": dict(n_per_blade=3, rtol=1e-5, atol=1e-5),
+}
+
+
+def options_for(fidelity: str, options: SimulationOptions | None = None) -> SimulationOptions:
+    """``options`` (default: the averaged model's) with the settings of the named
+    fidelity preset (`FIDELITIES`); ``"exact"`` returns ``options`` itself."""
+    if fidelity not in FIDELITIES:
+        raise DesignError(f"fidelity = {fidelity!r}; allowed: {', '.join(FIDELITIES)}")
+    options = SimulationOptions(model="averaged") if options is None else options
+    settings = FIDELITIES[fidelity]
+    return dataclasses.replace(options, **settings) if settings else options
+
+
 OUTCOMES = ("catch_error", "flight_time", "max_distance", "max_height", "status")
 
 
@@ -407,7 +434,12 @@ def _expected_flight_time(design, base, samples, options, size, progress):
         n = len(next(iter(samples.values())))
         return np.broadcast_to(speed * np.sin(elevation), (n,))
     # A cheaper model's flights of the same throws.
-    pilot = SimulationOptions(model=pilot, t_max=options.t_max, catch=options.catch)
+    # The pilot flies at the run's element count and tolerances (a fast preset's pilot is
+    # fast too; at the defaults, the defaults).
+    pilot = SimulationOptions(
+        model=pilot, t_max=options.t_max, catch=options.catch,
+        n_per_blade=options.n_per_blade, rtol=options.rtol, atol=options.atol,
+    )  # fmt: skip
     n = len(next(iter(samples.values())))
     out = []
     for c in range(-(-n // size)):

@@ -150,6 +150,85 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
     return out
 
 
+def sport_throw():
+    """The sport boomerang's 73 deg throw (README, Monte-Carlo on the new mechanisms),
+    with its model: averaged, Pitt-Peters inflow and the section pitching moment. Under
+    the realistic scatter a few percent of its throws are caught, so two presets' catch
+    probabilities can be compared (the V's throws catch nothing: 0 against 0)."""
+    from boomerang_jax.throw import horizontal_wind
+    from boomerang_jax.units import MPH
+
+    design = bj.load_design("sport_twoarm")
+    throw = bj.Throw(speed=55.9234 * MPH, spin=62.8319, inclination=73 * DEGREE,
+                     elevation=0.0, release_height=1.5, wind=horizontal_wind(0.0, 0.0),
+                     handedness=design.handedness)  # fmt: skip
+    return design, throw, bj.SpinAveraged(inflow="pitt-peters", pitching_moment=True)
+
+
+def montecarlo_fidelity(design, n_averaged, n_time_accurate, n_compare, chunk):
+    """The Monte-Carlo fidelity presets (`boomerang_jax.montecarlo.FIDELITIES`), in one
+    run: throws per second of `montecarlo.run` with ``exact`` and ``fast`` for each model
+    (the benchmark's workload, the realistic scatter about the V's throw from chest
+    height; after a compile run of each), and, on ``n_compare`` throws of the sport
+    boomerang's 73 deg throw (`sport_throw`; the same samples for both), each preset's
+    catch probability (error < 1 m) with its Wilson 95% interval, the mean catch error
+    and their ratio, and the per-throw catch-error differences."""
+    from boomerang_jax import montecarlo as mc
+    from boomerang_jax import studies
+
+    out = {"montecarlo_fidelity_fast": mc.FIDELITIES["fast"]}
+    throw = studies.hand_throw(design)
+    scatter = mc.realistic_scatter(throw, design)
+    for model, key, n in [("averaged", "averaged", n_averaged),
+                          ("time-accurate", "time_accurate", n_time_accurate)]:  # fmt: skip
+        for fidelity in ("exact", "fast"):
+            options = mc.options_for(fidelity, SimulationOptions(model=model))
+            mc.run(design, throw, scatter, chunk, jax.random.key(0), options, chunk=chunk)
+            result = mc.run(design, throw, scatter, n, jax.random.key(1), options, chunk=chunk)
+            out[f"montecarlo_{key}_{fidelity}_throws_per_second"] = n / result.seconds
+            out[f"montecarlo_{key}_{fidelity}_throws"] = n
+            print(f"montecarlo {key} {fidelity}: {n} throws, {n / result.seconds:.0f} throws/s",
+                  file=sys.stderr, flush=True)  # fmt: skip
+        out[f"montecarlo_{key}_fast_over_exact"] = (
+            out[f"montecarlo_{key}_fast_throws_per_second"]
+            / out[f"montecarlo_{key}_exact_throws_per_second"]
+        )
+
+    sport, base, model = sport_throw()
+    scatter = mc.realistic_scatter(base, sport)
+    compare, errors = {}, {}
+    for fidelity in ("exact", "fast"):
+        options = mc.options_for(fidelity, SimulationOptions(model=model))
+        result = mc.run(sport, base, scatter, n_compare, jax.random.key(2), options, chunk=chunk)
+        summary = mc.summarise(result, 1.0, seed=2)
+        errors[fidelity] = result.outcomes["catch_error"]
+        compare[fidelity] = {
+            k: summary[k]
+            for k in ("catch_probability", "catch_probability_ci", "mean_catch_error_m",
+                      "failed_solves", "throws_per_second", "seconds")
+        }  # fmt: skip
+        print(f"montecarlo sport {fidelity}: {compare[fidelity]}", file=sys.stderr, flush=True)
+    exact, fast = compare["exact"], compare["fast"]
+    lo, hi = exact["catch_probability_ci"]
+    difference = np.abs(errors["fast"] - errors["exact"])
+    difference = difference[np.isfinite(difference)]
+    out["montecarlo_fast_vs_exact_catch_probability"] = {
+        "n": n_compare,
+        "throw": "sport_twoarm 73 deg, averaged, pitt-peters + C_m, realistic scatter",
+        "exact": exact,
+        "fast": fast,
+        "fast_within_exact_interval": bool(lo <= fast["catch_probability"] <= hi),
+        "mean_catch_error_ratio": fast["mean_catch_error_m"] / exact["mean_catch_error_m"],
+        "catch_error_difference_m": {
+            "median": float(np.median(difference)),
+            "p90": float(np.percentile(difference, 90)),
+            "p99": float(np.percentile(difference, 99)),
+            "max": float(difference.max()),
+        },
+    }
+    return out
+
+
 def fit_timing(seeds=(0, 1)):
     """Wall seconds of `boomerang_jax.fit.fit` (issue 15: under 30 s): 8 free numbers
     (speed, spin, inclination, elevation, aim, angle of attack, release height, C_l0) of
@@ -312,9 +391,24 @@ def main():
         "--no-kernels", action="store_true", help="skip the per-call vector field and step costs"
     )
     parser.add_argument("--no-fit", action="store_true", help="skip the calibration fit's timing")
+    parser.add_argument(
+        "--mc-fidelity", action="store_true",
+        help="run only the Monte-Carlo fidelity presets' rows (exact vs fast) and stop",
+    )  # fmt: skip
+    parser.add_argument(
+        "--mc-fidelity-sizes", type=int, nargs=3, default=[100_000, 2000, 10_000],
+        metavar=("AVERAGED", "TIME_ACCURATE", "COMPARE"),
+        help="throws timed per preset for each model, and throws whose catch probabilities "
+        "are compared",
+    )  # fmt: skip
     args = parser.parse_args()
 
     design = bj.load_design("vassberg_v")
+    if args.mc_fidelity:
+        results = {"device": str(jax.devices()[0])}
+        results.update(montecarlo_fidelity(design, *args.mc_fidelity_sizes, args.mc_chunk))
+        print(jsonio.dumps(results, indent=2))
+        return
     throw = paper_throw(design)
     results = {"device": str(jax.devices()[0]), "batch": args.batch}
     throws = scattered_throws(throw, args.batch)

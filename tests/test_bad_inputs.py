@@ -139,6 +139,7 @@ COMMAND_CASES = [
     (["montecarlo", "--out", "{tmp}/a_file"], "--out {tmp}/a_file: is a file; give a folder"),
     (["montecarlo", "--out", "/proc/x"], "--out /proc/x: /proc cannot be written"),
     (["montecarlo", "--n", "ten"], "argument --n: invalid int value: 'ten'"),
+    (["montecarlo", "--fidelity", "rough"], "argument --fidelity: invalid choice: 'rough'"),
 ]
 
 

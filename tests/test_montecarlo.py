@@ -240,3 +240,35 @@ def test_invalid_throws_are_counted_not_flown(setup, tmp_path, monkeypatch):
     errors = jnp.where(mask, jnp.nan_to_num(o["catch_error"]), 1e6)
     p = mc.smooth_catch_probability(errors, 3.0, 1e-4, valid=mask)
     np.testing.assert_allclose(p, caught / n, atol=1e-3)
+
+
+def test_fidelity_presets_options():
+    """``exact`` is the options as given (the same object: nothing changes); ``fast``
+    changes only the element count and tolerances, for either model."""
+    for model in ("averaged", "time-accurate"):
+        options = SimulationOptions(model=model)
+        assert mc.options_for("exact", options) is options
+        fast = mc.options_for("fast", options)
+        assert (fast.n_per_blade, fast.rtol, fast.atol) == (3, 1e-5, 1e-5)
+        assert dataclasses.replace(fast, n_per_blade=6, rtol=1e-6, atol=1e-6) == options
+    with pytest.raises(DesignError, match="fidelity"):
+        mc.options_for("quick", OPTIONS)
+
+
+@pytest.mark.slow
+def test_fast_fidelity_agrees_with_exact(setup):
+    """The fast preset on 200 throws of the V's hand throw (averaged model): every catch
+    error within 5 cm + 1% of the exact preset's (README, Monte-Carlo: the preset's
+    measured differences), and the exact preset bitwise the options' own run."""
+    design, throw, scatter = setup
+    key, n = jax.random.key(11), 200
+    plain = mc.run(design, throw, scatter, n, key, OPTIONS, chunk=100)
+    exact = mc.run(design, throw, scatter, n, key, mc.options_for("exact", OPTIONS), chunk=100)
+    fast = mc.run(design, throw, scatter, n, key, mc.options_for("fast", OPTIONS), chunk=100)
+    for k in plain.outcomes:
+        np.testing.assert_array_equal(plain.outcomes[k], exact.outcomes[k])
+    ok = bj.Status.LANDED == exact.outcomes["status"]
+    assert ok.mean() > 0.9
+    np.testing.assert_array_equal(fast.outcomes["status"][ok], exact.outcomes["status"][ok])
+    e, f = exact.outcomes["catch_error"][ok], fast.outcomes["catch_error"][ok]
+    np.testing.assert_allclose(f, e, rtol=0.01, atol=0.05)
