@@ -22,49 +22,79 @@ if _JAXLIB_MINOR == ("0", "10") and _SCHEDULER_FLAG not in _os.environ.get("XLA_
         _os.environ.get("XLA_FLAGS", "") + f" --{_SCHEDULER_FLAG}=false"
     ).strip()
 
-from . import aero as aero  # noqa: E402
-from . import averaging as averaging  # noqa: E402
-from . import geometry as geometry  # noqa: E402
-from . import mass as mass  # noqa: E402
-from . import montecarlo as montecarlo  # noqa: E402
-from . import objectives as objectives  # noqa: E402
-from . import rotations as rotations  # noqa: E402
-from . import theory as theory  # noqa: E402
-from . import units as units  # noqa: E402
-from . import vortex_wake as vortex_wake  # noqa: E402
-from .averaging import Coefficients as Coefficients  # noqa: E402
-from .averaging import averaged_coefficients as averaged_coefficients  # noqa: E402
-from .design import Airfoil as Airfoil  # noqa: E402
-from .design import Ballast as Ballast  # noqa: E402
-from .design import Design as Design  # noqa: E402
-from .design import Planform as Planform  # noqa: E402
-from .design import Reference as Reference  # noqa: E402
-from .design_io import builtin_designs as builtin_designs  # noqa: E402
-from .design_io import design_path as design_path  # noqa: E402
-from .design_io import load_design as load_design  # noqa: E402
-from .mass import MassProperties as MassProperties  # noqa: E402
-from .models import AbstractFlightModel as AbstractFlightModel  # noqa: E402
-from .models import SpinAveraged as SpinAveraged  # noqa: E402
-from .models import TimeAccurate as TimeAccurate  # noqa: E402
-from .optimize import Problem as Problem  # noqa: E402
-from .optimize import adam as adam  # noqa: E402
-from .optimize import bfgs as bfgs  # noqa: E402
-from .options import SimulationOptions as SimulationOptions  # noqa: E402
-from .parameters import DesignSpace as DesignSpace  # noqa: E402
-from .parameters import Variable as Variable  # noqa: E402
-from .section import SectionModel as SectionModel  # noqa: E402
-from .status import Status as Status  # noqa: E402
-from .throw import Throw as Throw  # noqa: E402
-from .throw import Wind as Wind  # noqa: E402
-from .throw import horizontal_wind as horizontal_wind  # noqa: E402
-from .throw import paper_throw as paper_throw  # noqa: E402
-from .track import Track as Track  # noqa: E402
-from .track import TrackError as TrackError  # noqa: E402
-from .track import load_track as load_track  # noqa: E402
-from .track import synthetic_track as synthetic_track  # noqa: E402
-from .track import write_track_csv as write_track_csv  # noqa: E402
-from .trajectory import Trajectory as Trajectory  # noqa: E402
-from .trajectory import simulate as simulate  # noqa: E402
-from .validation import DesignError as DesignError  # noqa: E402
+# The public names are imported on first use (PEP 562), not here: `import boomerang_jax`
+# then costs only JAX's own import where a command needs no diffrax, optax or
+# optimistix (README, Speed, Fast starts). ``bj.X`` and ``from boomerang_jax import X``
+# work as before.
+_SUBMODULES = (
+    "aero",
+    "averaging",
+    "geometry",
+    "mass",
+    "montecarlo",
+    "objectives",
+    "rotations",
+    "theory",
+    "units",
+    "vortex_wake",
+)
+_NAMES = {  # public name: the submodule that defines it
+    "Coefficients": "averaging",
+    "averaged_coefficients": "averaging",
+    "Airfoil": "design",
+    "Ballast": "design",
+    "Design": "design",
+    "Planform": "design",
+    "Reference": "design",
+    "builtin_designs": "design_io",
+    "design_path": "design_io",
+    "load_design": "design_io",
+    "MassProperties": "mass",
+    "AbstractFlightModel": "models",
+    "SpinAveraged": "models",
+    "TimeAccurate": "models",
+    "Problem": "optimize",
+    "adam": "optimize",
+    "bfgs": "optimize",
+    "SimulationOptions": "options",
+    "DesignSpace": "parameters",
+    "Variable": "parameters",
+    "SectionModel": "section",
+    "Status": "status",
+    "Throw": "throw",
+    "Wind": "throw",
+    "horizontal_wind": "throw",
+    "paper_throw": "throw",
+    "Track": "track",
+    "TrackError": "track",
+    "load_track": "track",
+    "synthetic_track": "track",
+    "write_track_csv": "track",
+    "Trajectory": "trajectory",
+    "simulate": "trajectory",
+    "DesignError": "validation",
+}
+
+__all__ = sorted([*_SUBMODULES, *_NAMES, "__version__"])
+
+
+def __getattr__(name: str):
+    from importlib import import_module, util
+
+    if name in _NAMES:
+        value = getattr(import_module(f".{_NAMES[name]}", __name__), name)
+    elif name in _SUBMODULES or (
+        not name.startswith("_") and util.find_spec(f".{name}", __name__) is not None
+    ):  # any submodule, as when the package imported them all (``bj.integrate``)
+        value = import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # found once: later look-ups do not come here
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *__all__})
+
 
 __version__ = "0.1.0"

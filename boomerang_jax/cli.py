@@ -881,11 +881,9 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     from .aero import REVERSED_FLOW
-    from .fit import LOSSES, SCREEN_KEPT
+    from .choices import FIDELITIES, LOSSES, SCREEN_KEPT, STUDIES
     from .inflow import INFLOW_KINDS
     from .models import MODELS
-    from .montecarlo import FIDELITIES
-    from .studies import STUDIES
 
     def add_model_arguments(command, default_model):
         command.add_argument("--model", choices=list(MODELS), default=default_model)

@@ -45,6 +45,8 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from .choices import LOSSES as LOSSES
+from .choices import SCREEN_KEPT as SCREEN_KEPT
 from .extrema import hermite_positions
 from .options import SimulationOptions
 from .parameters import ALIGNMENT_NUMBERS, THROW_NUMBERS, WIND_NUMBERS, DesignSpace, Variable
@@ -64,8 +66,6 @@ TAIL_S = 0.5  # simulated past the track's last time (s)
 #: normal distribution: P. W. Holland and R. E. Welsch, "Robust regression using
 #: iteratively reweighted least-squares", Commun. Statist. A6 (1977) 813-827.
 ROBUST_SCALE = {"huber": 1.345, "cauchy": 2.385}
-LOSSES = ("squared", "huber", "cauchy")
-SCREEN_KEPT = 3  # multi-start: the best screened starts that get a full fit
 Z_LIMIT = 30.0  # the unconstrained vector is kept inside +-Z_LIMIT (1e-13 from the bounds)
 AT_BOUND = 1e-6  # a fitted number within this share of its width of a bound is at it
 

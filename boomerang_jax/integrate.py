@@ -70,6 +70,10 @@ def flat_problem(model, throw):
     Speed)."""
     y0, unravel = ravel_pytree(model.initial_state(throw))
 
+    # One jitted function: an outer trace (a solve, its gradient) traces the field once
+    # and calls it at every solver stage, instead of tracing it again at each (README,
+    # Speed, Fast starts). It is inlined when compiled: the arithmetic is the same.
+    @eqx.filter_jit
     def flat_field(t, y, args):
         return ravel_pytree(model.vector_field(t, unravel(y), args))[0]
 
