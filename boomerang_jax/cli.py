@@ -161,8 +161,8 @@ def _throw_from_args(args, design):
     )
 
 
-#: The loosest solver tolerance the commands accept: looser ones let the adaptive step
-#: skip over the spin's load cycle, and the flight they give is not a solution.
+#: The loosest solver tolerance the commands accept: a stated bound, since a relative
+#: tolerance above 1% leaves no printed digit of a flight's outcomes under control.
 LOOSEST_RTOL = 1e-2
 
 

@@ -138,7 +138,7 @@ def test_sharded_over_two_devices_equals_one(tmp_path):
         one["landing_point_mean_m"], two["landing_point_mean_m"], rtol=1e-9, atol=1e-9
     )
     rows = (tmp_path / "two" / "throws.csv").read_text().splitlines()
-    assert len(rows) == 11 and rows[0].startswith("speed,chi,inclination,")
+    assert len(rows) == 11 and rows[0].startswith("speed [m/s],chi [1],inclination [deg],")
     for name in ("summary.json", "landing_points.png", "catch_error.png"):
         assert (tmp_path / "two" / name).is_file()
 
@@ -228,9 +228,11 @@ def test_invalid_throws_are_counted_not_flown(setup, tmp_path, monkeypatch):
     names = header.split(",")
     rows = [dict(zip(names, r.split(","), strict=True)) for r in rows]
     assert len(rows) == n
-    for row, bad in zip(rows, expected, strict=True):
+    for row, bad, incl in zip(rows, expected, s["inclination"], strict=True):
         assert (row["status"] == f"invalid throw: {rule}") == bad
-        assert (row["catch_error"] == "nan") == bad
+        assert (row["catch_error [m]"] == "nan") == bad
+        # Angles in degrees, as the header says (SI inside).
+        np.testing.assert_allclose(float(row["inclination [deg]"]), incl / DEGREE, rtol=1e-12)
     saved = json.loads((tmp_path / "summary.json").read_text())
     assert saved["invalid_throws"] == invalid
 
