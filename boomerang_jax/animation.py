@@ -12,8 +12,8 @@ Three layers, each usable alone:
 
 **Where the attitude between save points comes from.** The spin (~10 Hz) is faster than
 anything else in a flight, and a save grid may be coarser than it: the averaged model's
-default grid (401 points over ``t_max``) takes ~50 ms steps, half a revolution or more,
-and its state does not resolve the spin at all (it carries the spin axis and an
+default grid is (its spacing is ``t_max`` over its `SolverDefaults.save_count`), and
+its state does not resolve the spin at all (it carries the spin axis and an
 integrated azimuth). Interpolating such quaternions would draw the blades turning the
 shortest way between samples, often backwards. So `FlightPoses` uses one of two sources,
 named in its ``method``:
@@ -35,9 +35,10 @@ named in its ``method``:
   b3 along the great circle adds no rotation about b3, so the phase's rate is the body's
   spin rate about b3.)
 
-The time-accurate model's default grid (4001 points over 20 s, 5 ms) resolves a spin up
-to ~300 rad/s and is slerped; its grid at a larger ``t_max`` or a smaller ``n_save``
-may not be, and then takes the second source, as does the averaged model always.
+Whether a time-accurate grid is slerped follows from its spacing and the spin alone
+(`SLERP_MAX_TURN`): its default grid at the default ``t_max`` is, a larger ``t_max`` or a
+smaller ``n_save`` may not be, and then takes the second source, as does the averaged
+model always.
 
 The CG position between save points is the cubic Hermite interpolant of the saved
 positions and velocities. The animation ends at the last valid save point (ground

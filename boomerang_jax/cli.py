@@ -910,6 +910,14 @@ def build_parser() -> argparse.ArgumentParser:
             "trailing edge (mirrored, the default) or the flat plate (separated)",
         )  # fmt: skip
 
+    def add_solver_arguments(command, t_max: bool = True):
+        """``--rtol`` (`_solver_options`) and, with ``t_max``, ``--t-max``."""
+        command.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
+        if t_max:
+            command.add_argument(
+                "--t-max", type=float, default=20.0, help="longest flight simulated (s)"
+            )
+
     # allow_abbrev=False everywhere: no prefix matching of options, so that `--speed 25`
     # is an error rather than silently `--speed-mph 25`.
     parser = argparse.ArgumentParser(
@@ -933,8 +941,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_throw_arguments(sim)
     add_model_arguments(sim, "time-accurate")
-    sim.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
-    sim.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
+    add_solver_arguments(sim)
     sim.add_argument("--json", action="store_true", help="print one JSON object (SI)")
     sim.add_argument(
         "--plot", default=None,
@@ -994,7 +1001,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the variable's unit (deg for angles, SI otherwise), e.g. 2:speed=27,inclination=72; "
         "repeat for more tracks (default: every track starts from the throw options)",
     )  # fmt: skip
-    fitting.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
+    add_solver_arguments(fitting, t_max=False)
     fitting.add_argument("--out", default="out/fit", help="output folder")
     fitting.add_argument("--json", action="store_true", help="print fit.json to stdout")
     fitting.add_argument("--quiet", action="store_true", help="no progress line")
@@ -1033,8 +1040,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="TOML files or built-in names (two or more)")  # fmt: skip
     _add_throw_arguments(compare, design=False)
     add_model_arguments(compare, "averaged")
-    compare.add_argument("--rtol", type=float, default=1e-6, help="solver relative tolerance")
-    compare.add_argument("--t-max", type=float, default=20.0, help="longest flight simulated (s)")
+    add_solver_arguments(compare)
     compare.add_argument("--out", default="out/compare", help="output folder")
     compare.add_argument("--json", action="store_true", help="print compare.json to stdout")
     compare.set_defaults(run=_compare)

@@ -169,28 +169,17 @@ def _clip(a, b, polygon):
     return t0, t1
 
 
-def _cross(o, a, b) -> float:
-    """z of ``(a - o) x (b - o)``: positive when ``o, a, b`` turn counter-clockwise."""
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
 def _convex_hull(points):
-    """Convex hull of ``points`` ``(n, 2)``, counter-clockwise (Andrew's monotone chain),
-    or ``None`` if it has no area."""
-    pts = sorted({(float(x), float(y)) for x, y in np.round(points, 9)})
+    """Convex hull of ``points`` ``(n, 2)``, counter-clockwise (`scipy.spatial.ConvexHull`,
+    whose 2D vertices are in that order), or ``None`` if it has no area."""
+    from scipy.spatial import ConvexHull, QhullError
 
-    def half(sequence):
-        chain = []
-        for p in sequence:
-            while len(chain) >= 2 and _cross(chain[-2], chain[-1], p) <= 1e-12:
-                chain.pop()
-            chain.append(p)
-        return chain[:-1]
-
-    hull = np.array(half(pts) + half(pts[::-1]))
-    if len(hull) < 3 or polygon_area(hull) < 1e-6:
+    points = np.unique(np.round(np.asarray(points, dtype=float), 9), axis=0)
+    try:
+        hull = points[ConvexHull(points).vertices]
+    except (QhullError, ValueError):  # fewer than 3 points, or all on one line
         return None
-    return hull
+    return hull if polygon_area(hull) >= 1e-6 else None
 
 
 def _fillet(before, corner, after, radius: float, segments: int):

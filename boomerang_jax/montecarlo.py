@@ -282,9 +282,9 @@ def first_violations(design, base: Throw, numbers: dict) -> np.ndarray:
 #: (the same for both models). ``exact`` is the options as given (the defaults: 6
 #: blade elements a blade, rtol = atol = 1e-6), for design work. ``fast`` is for
 #: throughput: 3 elements a blade and rtol = atol = 1e-5, the cheapest setting that
-#: ``experiments/averaged_cost.py`` priced (the averaged flight 24x cheaper per
-#: flight, its landing 9 mm from the converged flight), applied to the time-accurate
-#: model too. What it costs in outcomes is measured, not assumed:
+#: ``experiments/averaged_cost.py`` priced (its cost and landing error: README,
+#: Speed), applied to the time-accurate model too. What it costs in outcomes is
+#: measured, not assumed:
 #: ``python experiments/benchmark.py --mc-fidelity`` flies the same 10^4 throws with
 #: both presets (catch probabilities with their Wilson intervals, mean catch error)
 #: and times both (README, Monte-Carlo).
