@@ -10,6 +10,12 @@ folder:
 - otherwise ``$XDG_CACHE_HOME/boomerang-jax/jax`` (XDG Base Directory Specification),
   with ``XDG_CACHE_HOME`` defaulting to ``~/.cache``.
 
+JAX's cache key is the traced program, so a process still traces and lowers every
+program before the cache can answer. `enable` therefore also keeps the traced programs
+of the commands' main entry points (a flight, a Monte-Carlo chunk and its sensitivities,
+the theory numbers) in the subfolder ``programs`` (`boomerang_jax.stored_programs`);
+``BOOMERANG_JAX_STORED_PROGRAMS=off`` leaves them out (every process traces again).
+
 The library itself leaves JAX's settings alone: a script opts in by calling `enable`,
 before it runs anything in JAX. A cached program computes exactly what a fresh compile
 would; only the compile is skipped. Every program is stored (`MIN_COMPILE_S` is 0): a
@@ -41,6 +47,8 @@ ENVIRONMENT = "BOOMERANG_JAX_CACHE"
 OFF = ("off", "0", "no", "false")
 MIN_COMPILE_S = 0.0  # store every program (module docstring)
 ON_ERROR = "nan"  # equinox's mode for run-time checks while the cache is on
+PROGRAMS = "programs"  # the subfolder of traced programs (boomerang_jax.stored_programs)
+PROGRAMS_ENVIRONMENT = "BOOMERANG_JAX_STORED_PROGRAMS"  # "off": trace in every process
 
 
 def folder() -> Path | None:
@@ -84,7 +92,11 @@ def enable() -> Path | None:
         return None
     from jax.experimental.compilation_cache import compilation_cache
 
+    from . import stored_programs
+
     checks_without_callbacks()
+    if os.environ.get(PROGRAMS_ENVIRONMENT, "").strip().lower() not in OFF:
+        stored_programs.enable(path / PROGRAMS)
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_S)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -51,6 +51,7 @@ from jaxtyping import Array, Float
 from .models import AbstractFlightModel
 from .options import SimulationOptions
 from .status import Status, normal_end
+from .stored_programs import stored
 from .throw import (
     Throw,
     horizontal_wind,
@@ -315,7 +316,7 @@ def _outcomes(design, base, numbers, options):
     }
 
 
-@eqx.filter_jit
+@stored
 def _fly(design, base, numbers, options):
     """Outcomes of a batch of sampled throws (one compile per batch shape and options)."""
     return jax.vmap(lambda x: _outcomes(design, base, x, options))(numbers)
@@ -534,10 +535,7 @@ def sensitivities(design, base, scatter, samples: dict, options=None):
     keep = first_violations(design, base, samples) == ""
     samples = {k: np.asarray(v)[keep] for k, v in samples.items()}
 
-    def error(numbers):
-        return _outcomes(design, base, numbers, options)["catch_error"]
-
-    grads = eqx.filter_jit(jax.vmap(jax.grad(error)))(samples)
+    grads = _catch_error_gradients(design, base, samples, options)
     spreads = scatter.spreads()
     rows = []
     for name, g in grads.items():
@@ -555,6 +553,16 @@ def sensitivities(design, base, scatter, samples: dict, options=None):
             }
         )
     return sorted(rows, key=lambda r: -r["metres_per_sigma"])
+
+
+@stored
+def _catch_error_gradients(design, base, samples, options):
+    """Each sampled throw's gradient of its catch error w.r.t. its scattered numbers."""
+
+    def error(numbers):
+        return _outcomes(design, base, numbers, options)["catch_error"]
+
+    return jax.vmap(jax.grad(error))(samples)
 
 
 def catch_errors(design, base, samples: dict, options):

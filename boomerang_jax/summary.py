@@ -5,13 +5,13 @@ Combines a `boomerang_jax.Design` with the paper's closed forms
 (`boomerang_jax.averaging`), which sees the design's real taper, sweep and offset.
 """
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from . import theory
 from .averaging import averaged_coefficients
+from .stored_programs import stored
 from .units import DEGREE, SEA_LEVEL_AIR_DENSITY
 from .validation import check_range
 
@@ -86,7 +86,7 @@ def _path_radii(design, theta, chi, cm_bar, air) -> dict:
     }
 
 
-@eqx.filter_jit
+@stored
 def _numbers(design, theta, chi, air_density, n_per_blade: int) -> dict:
     """Every number of `theory_summary`, as arrays, in one compiled program (one compile,
     which the commands' cache keeps, instead of one per operation)."""

@@ -27,6 +27,8 @@ they do not depend on ``t_max`` or ``n_save``, and they are smooth in the parame
   ``launch_curvature_radius`` is its inverse.
 """
 
+import dataclasses
+
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -39,6 +41,7 @@ from . import integrate as ig
 from .models import AbstractFlightModel
 from .options import SimulationOptions
 from .status import Status, complete
+from .stored_programs import stored
 from .throw import tip_speed_ratio
 from .validation import DesignError, concrete
 
@@ -243,11 +246,15 @@ def check_inputs(design, throw, options) -> None:
             )
 
 
-@eqx.filter_jit
-def _simulate(design, throw, options):
+@stored
+def _simulate(design, throw, options) -> dict:
+    """The flight's `Trajectory` fields but its model, as a dict (a standard pytree, so
+    that its traced program can be kept on disk: `boomerang_jax.stored_programs`)."""
     params = ig.flight_parameters(design, throw, options)
     solution = ig.solve(design, throw, options, params)
-    return make_trajectory(design, throw, options, solution, params)
+    flight = make_trajectory(design, throw, options, solution, params)
+    fields = (f.name for f in dataclasses.fields(flight) if f.name != "model")
+    return {name: getattr(flight, name) for name in fields}
 
 
 def simulate(design, throw, options: SimulationOptions | None = None) -> Trajectory:
@@ -255,4 +262,4 @@ def simulate(design, throw, options: SimulationOptions | None = None) -> Traject
     ``throw`` with ``options`` (default: the time-accurate model): validated, jitted."""
     options = SimulationOptions() if options is None else options
     check_inputs(design, throw, options)
-    return _simulate(design, throw, options)
+    return Trajectory(model=options.model, **_simulate(design, throw, options))

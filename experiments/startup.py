@@ -5,6 +5,11 @@ cache folder (``BOOMERANG_JAX_CACHE=<temporary folder>``): the first run compile
 (cold), the next ``--repeats`` read the cache (warm; the median is reported), and one
 more runs with the cache off (``BOOMERANG_JAX_CACHE=off``). The commands:
 
+A third kind of run, warm with the stored programs off
+(``BOOMERANG_JAX_STORED_PROGRAMS=off``: every process traces and lowers, and only XLA's
+compile comes from the cache, as before `boomerang_jax.stored_programs`), after one
+such run to compile its programs, times what the stored programs save.
+
 - ``boomerang theory --json``;
 - ``boomerang simulate --json`` (the default throw and model, time-accurate);
 - ``boomerang simulate --model averaged --json``;
@@ -100,9 +105,12 @@ def _output(stdout: str):
         return stdout
 
 
-def _run(argv, cache: str, scratch: Path, plain: bool = False) -> dict:
-    """One fresh process of ``boomerang <argv>`` with ``BOOMERANG_JAX_CACHE=cache``."""
+def _run(argv, cache: str, scratch: Path, plain: bool = False, traced: bool = False) -> dict:
+    """One fresh process of ``boomerang <argv>`` with ``BOOMERANG_JAX_CACHE=cache``
+    (``traced``: with the stored programs off, ``BOOMERANG_JAX_STORED_PROGRAMS=off``)."""
     env = {**os.environ, "BOOMERANG_JAX_CACHE": cache}
+    if traced:
+        env["BOOMERANG_JAX_STORED_PROGRAMS"] = "off"
     breakdown = scratch / "breakdown.json"
     if plain:
         command = [sys.executable, "-m", "boomerang_jax.cli", *argv]
@@ -135,21 +143,26 @@ def measure(name: str, argv: list, repeats: int) -> dict:
         warm = [_run(argv, str(folder), tmp) for _ in range(repeats)]
         plain = _run(argv, str(folder), tmp, plain=True)
         new = _entries(folder) - written
+        _run(argv, str(folder), tmp, traced=True)  # compiles the plain programs once
+        traced = [_run(argv, str(folder), tmp, traced=True) for _ in range(repeats)]
         off = _run(argv, "off", tmp)
     same = all(w["output"] == cold["output"] for w in warm + [plain])
+    same_traced = all(t["output"] == cold["output"] for t in traced)
     summary = {
         "argv": argv,
         "cold_s": cold["wall_s"],
         "warm_s": statistics.median(w["wall_s"] for w in warm),
         "warm_runs_s": [w["wall_s"] for w in warm],
         "plain_warm_s": plain["wall_s"],
+        "warm_traced_s": statistics.median(t["wall_s"] for t in traced),
         "off_s": off["wall_s"],
         "entries_written_cold": written,
         "entries_written_warm": new,
         "warm_output_equals_cold": same,
         "off_output_equals_cold": off["output"] == cold["output"],
+        "warm_traced_output_equals_cold": same_traced,
     }
-    for label, runs in (("cold", [cold]), ("warm", warm), ("off", [off])):
+    for label, runs in (("cold", [cold]), ("warm", warm), ("warm_traced", traced), ("off", [off])):
         keys = ("import_s", "trace_s", "lower_s", "compile_s", "cache_read_s", "rest_s")
         summary[f"{label}_breakdown"] = {k: statistics.median(r[k] for r in runs) for k in keys}
     return summary
@@ -160,16 +173,19 @@ PARTS = ("import_s", "trace_s", "lower_s", "compile_s", "rest_s")
 
 def table(results: dict) -> str:
     head = (
-        "| command | cold (s) | warm (s) | cache off (s) | entries written cold / warm "
-        "| warm output = cold | warm: import / trace / lower / compile or read / rest (s) |"
+        "| command | cold (s) | warm (s) | warm, traced (s) | cache off (s) "
+        "| entries written cold / warm | warm output = cold "
+        "| warm: import / trace / lower / compile or read / rest (s) |"
     )
-    rows = [head, "| --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [head, "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, r in results.items():
         parts = " / ".join(f"{r['warm_breakdown'][k]:.2f}" for k in PARTS)
         rows.append(
-            f"| `boomerang {name}` | {r['cold_s']:.1f} | {r['warm_s']:.1f} | {r['off_s']:.1f} "
+            f"| `boomerang {name}` | {r['cold_s']:.1f} | {r['warm_s']:.1f} "
+            f"| {r['warm_traced_s']:.1f} | {r['off_s']:.1f} "
             f"| {r['entries_written_cold']} / {r['entries_written_warm']} "
-            f"| {'yes' if r['warm_output_equals_cold'] else 'NO'} | {parts} |"
+            f"| {'yes' if r['warm_output_equals_cold'] else 'NO'}"
+            f"{'' if r['warm_traced_output_equals_cold'] else ' (traced: NO)'} | {parts} |"
         )
     rows += ["", "| command, cold | import | trace | lower | compile | rest |"]
     rows += ["| --- | --- | --- | --- | --- | --- |"]

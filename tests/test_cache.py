@@ -52,22 +52,25 @@ def _command(argv, folder):
 
 
 def _stored(folder):
-    return sorted(p.name for p in Path(folder).iterdir())
+    return sorted(str(p.relative_to(folder)) for p in Path(folder).rglob("*") if p.is_file())
 
 
 @pytest.mark.slow
 def test_a_command_from_the_cache_prints_what_it_printed_and_compiles_nothing(tmp_path):
-    """Two fresh processes of the same command: the first stores its programs, the flight
-    among them; the second prints the same and stores nothing new, so every program it
-    ran came from the cache (a program compiled again would be stored again: every
-    program is stored, `cache.MIN_COMPILE_S`)."""
+    """Two fresh processes of the same command: the first stores its programs, the
+    flight's traced program among them (`boomerang_jax.stored_programs`) and its
+    compiled form; the second prints the same and stores nothing new, so every program
+    it ran came from the cache (a program compiled again would be stored again: every
+    program is stored, `cache.MIN_COMPILE_S`), and the flight was not traced again."""
     folder = tmp_path / "cache"
     argv = ["simulate", "--model", "averaged", "--t-max", "2", "--json"]
     first = _command(argv, folder)
     stored = _stored(folder)
     second = _command(argv, folder)
     assert first.returncode in (0, 1) and first.stdout, first.stderr
-    assert any(name.startswith("jit__simulate-") for name in stored), stored
+    traced = [name for name in stored if name.startswith(f"{cache.PROGRAMS}/")]
+    assert len(traced) == 1 and traced[0].endswith(".exported"), stored
+    assert any(name.startswith("jit_call-") for name in stored), stored  # its compiled form
     assert second.returncode == first.returncode
     assert second.stdout == first.stdout
     assert _stored(folder) == stored  # nothing compiled: all read from the cache
@@ -77,7 +80,6 @@ def test_a_command_from_the_cache_prints_what_it_printed_and_compiles_nothing(tm
 # and a solve that fails (3 steps allowed).
 PROBE = r"""
 import json, os, sys
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 jax.config.update("jax_enable_x64", True)
@@ -89,14 +91,14 @@ design = bj.load_design("vassberg_v")
 throw = bj.paper_throw(design)
 averaged = bj.SimulationOptions(model="averaged")
 numbers = {"speed": jnp.full(2, 25.0), "spin": jnp.full(2, 60.0)}
-def gradient(x):
-    return mc._outcomes(design, throw, x, averaged)["catch_error"]
 programs = {
-    "simulate": trajectory._simulate.lower(design, throw, bj.SimulationOptions()),
-    "simulate averaged": trajectory._simulate.lower(design, throw, averaged),
-    "montecarlo flights": mc._fly.lower(design, throw, numbers, averaged),
-    "montecarlo sensitivities": eqx.filter_jit(jax.vmap(jax.grad(gradient))).lower(numbers),
-    "theory": summary._numbers.lower(design, *jnp.ones(3), 16),
+    "simulate": trajectory._simulate.jitted.lower(design, throw, bj.SimulationOptions()),
+    "simulate averaged": trajectory._simulate.jitted.lower(design, throw, averaged),
+    "montecarlo flights": mc._fly.jitted.lower(design, throw, numbers, averaged),
+    "montecarlo sensitivities": mc._catch_error_gradients.jitted.lower(
+        design, throw, numbers, averaged
+    ),
+    "theory": summary._numbers.jitted.lower(design, *jnp.ones(3), 16),
 }
 failed = trajectory.simulate(design, throw, bj.SimulationOptions(model="averaged", max_steps=3))
 print(json.dumps({
