@@ -1,10 +1,10 @@
 """Traced programs kept on disk, so that a warm command neither traces nor lowers.
 
 JAX's persistent compilation cache (`boomerang_jax.cache`) skips XLA's compile, but its
-key is the traced program: every process still traces and lowers each flight (1.5 s
-for one flight, 12 s for a Monte-Carlo's gradient on this project's 2-core CPU; README,
-Speed, Fast starts). `stored` wraps a function like ``equinox.filter_jit`` (arrays are
-its inputs, everything else is static) and, while a folder is set (`enable`; the
+key is the traced program: every process still traces and lowers each flight before
+the cache can answer (what that costs: README, Speed, Fast starts). `stored` wraps a
+function like ``equinox.filter_jit`` (arrays are its inputs, everything else is static)
+and, while a folder is set (`enable`; the
 commands set one beside the compilation cache), keeps each traced program as a
 serialized ``jax.export.Exported`` under a key over what could change it:
 
