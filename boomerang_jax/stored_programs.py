@@ -4,9 +4,9 @@ JAX's persistent compilation cache (`boomerang_jax.cache`) skips XLA's compile, 
 key is the traced program: every process still traces and lowers each flight before
 the cache can answer (what that costs: README, Speed, Fast starts). `stored` wraps a
 function like ``equinox.filter_jit`` (arrays are its inputs, everything else is static)
-and, while a folder is set (`enable`; the
-commands set one beside the compilation cache), keeps each traced program as a
-serialized ``jax.export.Exported`` under a key over what could change it:
+and, while a folder is set (`enable`; the commands set one beside the compilation
+cache), keeps each traced program as a serialized ``jax.export.Exported`` under a key
+over what could change it:
 
 - the function's module and name, and a digest of the package's source files;
 - the versions of JAX, jaxlib, equinox, diffrax, optimistix, lineax, optax and NumPy,
