@@ -12,8 +12,15 @@ import pytest
 
 import boomerang_jax as bj
 from boomerang_jax.cli import main
-from boomerang_jax.fit import ROBUST_SCALE, FitProblem, fit, robust_residuals, to_track_frame
-from boomerang_jax.track import track_from_arrays
+from boomerang_jax.fit import (
+    ROBUST_SCALE,
+    FitProblem,
+    _residuals_and_jacobian,
+    fit,
+    robust_residuals,
+    to_track_frame,
+)
+from boomerang_jax.track import load_track, track_from_arrays, write_track_csv
 from boomerang_jax.units import DEGREE
 
 TRUTH = dict(speed=25.0, inclination=73.0, cl0=0.546)
@@ -40,16 +47,30 @@ def observed(sport):
     return track_from_arrays(track.times[keep], track.positions[keep], 0.03, "synthetic")
 
 
+def _free():
+    """Speed, inclination and C_l0 with their bounds: the free numbers of `space`, of the
+    edge-of-the-box start and of ``boomerang fit``'s test. Fits that agree in these
+    numbers, the track's frames, the flight options and the loss run one compiled
+    program (JAX compiles a fit anew for each, and the compile is most of a fit's time),
+    so those tests share `fitted`'s. The inclination's bounds are ``boomerang fit``'s
+    default about a 70 deg start (`boomerang_jax.fit.default_variable`)."""
+    return (
+        bj.Variable("speed", 15.0, 35.0, "m/s"),
+        bj.Variable("inclination", 50.0, 89.9, "deg"),
+        bj.Variable("cl0", 0.3, 0.8),
+    )
+
+
+def _with_cl0(design, cl0):
+    # dtype given: an unweakened float like a loaded design's, so that a design read by
+    # ``boomerang fit`` has this one's array types (and shares its compiled fit).
+    return eqx.tree_at(lambda d: d.airfoil.cl0, design, jnp.asarray(cl0, dtype=float))
+
+
 @pytest.fixture(scope="module")
 def space(sport):
     """Speed, inclination and C_l0 free, the fit started 2 m/s, 3 deg and 0.05 off."""
-    start = eqx.tree_at(lambda d: d.airfoil.cl0, sport, jnp.asarray(0.496))
-    variables = (
-        bj.Variable("speed", 15.0, 35.0, "m/s"),
-        bj.Variable("inclination", 50.0, 89.0, "deg"),
-        bj.Variable("cl0", 0.3, 0.8),
-    )
-    return bj.DesignSpace(variables, start, _throw(23.0, 70.0))
+    return bj.DesignSpace(_free(), _with_cl0(sport, 0.496), _throw(23.0, 70.0))
 
 
 @pytest.fixture(scope="module")
@@ -97,16 +118,24 @@ def test_the_inflow_gain_is_recovered_beside_the_speed(sport, observed):
     assert np.all(np.abs(z) < 3.0), z
 
 
-def test_the_forward_mode_jacobian_is_the_finite_difference(space, observed, fitted):
+def test_the_forward_mode_jacobian_is_the_finite_difference(space, observed):
+    """``jax.jacfwd`` of the fit's residuals is their central difference. Both come from
+    `boomerang_jax.fit._residuals_and_jacobian` (the residuals and their ``jacfwd``, the
+    function the Gauss-Newton polish evaluates): one compiled program, which the
+    edge-of-the-box test's polish then reuses."""
     problem = FitProblem.of(space, observed, bj.SimulationOptions(model=MODEL))
     z = space.unconstrained(jnp.asarray([TRUTH["speed"], TRUTH["inclination"] * DEGREE,
                                          TRUTH["cl0"]]))  # fmt: skip
-    residual = eqx.filter_jit(lambda p, x: p.residuals(x))
-    jacobian = np.asarray(eqx.filter_jit(lambda p, x: jax.jacfwd(p.residuals)(x))(problem, z))
+
+    def residual(x):
+        return np.asarray(_residuals_and_jacobian(problem, x)[0])
+
+    jacobian = np.asarray(_residuals_and_jacobian(problem, z)[1])
+    assert jacobian.shape == (3 * observed.n, 3)
     h = 1e-4
     for k in range(3):
         e = jnp.zeros(3).at[k].set(h)
-        fd = (np.asarray(residual(problem, z + e)) - np.asarray(residual(problem, z - e))) / (2 * h)
+        fd = (residual(z + e) - residual(z - e)) / (2 * h)
         scale = np.abs(fd).max()
         assert np.abs(jacobian[:, k] - fd).max() < 1e-4 * scale, k
 
@@ -157,28 +186,44 @@ def test_a_number_the_flight_does_not_depend_on_is_flagged():
 
 @pytest.mark.slow
 def test_boomerang_fit_writes_a_design_that_flies(tmp_path, capsys):
+    """``boomerang simulate`` writes the 73 deg throw's track; its first 4 s, less the
+    frames of 2.0-2.3 s, are the `observed` fixture's frames (and the flight the
+    `observed` one), and ``--free`` names `space`'s numbers and bounds (the inclination's
+    by default), so ``boomerang simulate`` and ``boomerang fit`` run the programs that
+    `observed` and `fitted` compiled. The fit writes its record, the fitted design (the
+    fitted C_l0 in it, the numbers that were not free kept) and its figure."""
     track = tmp_path / "throw.csv"
     throw_args = ["--design", "sport_twoarm", "--spin-rad-s", "62.8319", "--elevation-deg", "0",
                   "--wind-mph", "0", "--release-height-m", "1.5", "--model", "averaged",
                   "--inflow", "pitt-peters", "--pitching-moment"]  # fmt: skip
     assert main(["simulate", *throw_args, "--speed-mph", "55.9234", "--inclination-deg", "73",
-                 "--t-max", "3", "--track-csv", str(track), "--json"]) in (0, 1)  # fmt: skip
+                 "--track-csv", str(track), "--json"]) == 0  # fmt: skip
     capsys.readouterr()
+    full = load_track(track)
+    keep = (full.times < 4.0) & ~((full.times >= 2.0) & (full.times <= 2.3))
+    write_track_csv(track_from_arrays(full.times[keep], full.positions[keep], full.sigma[keep]),
+                    track)  # fmt: skip
     out = tmp_path / "fit"
-    argv = ["fit", str(track), *throw_args, "--speed-mph", "52", "--inclination-deg", "71",
-            "--free", "speed,inclination=60:85", "--out", str(out), "--json",
+    argv = ["fit", str(track), *throw_args, "--speed-mph", "52", "--inclination-deg", "70",
+            "--free", "speed=15:35,inclination,cl0=0.3:0.8", "--out", str(out), "--json",
             "--quiet", "--track-start", "1:speed=23.5"]  # fmt: skip
     assert main(argv) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["initial"]["speed"] == pytest.approx(23.5)  # --track-start over --speed-mph
+    assert record["initial"]["inclination"] == pytest.approx(70.0)
     for key in ("parameters", "std_errors", "correlation", "rms_residual_m", "iterations",
                 "converged", "identifiable"):  # fmt: skip
         assert key in record
-    speed = record["parameters"]["speed"]["value"]
-    assert abs(speed - 25.0) < 3 * record["std_errors"]["speed"] + 1e-9
-    # The fitted file reloads, keeping the numbers that were not free.
+    assert record["converged"]
+    for name in ("speed", "inclination", "cl0"):
+        value = record["parameters"][name]["value"]
+        assert abs(value - TRUTH[name]) < 3 * record["std_errors"][name] + 1e-9, name
+    # The fitted file reloads, with the fitted C_l0 and the numbers that were not free.
     fitted, original = bj.load_design(out / "fitted.toml"), bj.load_design("sport_twoarm")
-    np.testing.assert_allclose(float(fitted.airfoil.cl0), float(original.airfoil.cl0))
+    np.testing.assert_allclose(float(fitted.airfoil.cl0), record["parameters"]["cl0"]["value"],
+                               rtol=1e-12)  # fmt: skip
+    assert float(fitted.airfoil.cl0) != float(original.airfoil.cl0)
+    np.testing.assert_allclose(float(fitted.airfoil.cl_alpha), float(original.airfoil.cl_alpha))
     np.testing.assert_allclose(fitted.planform.span, original.planform.span)
     assert (out / "fit.png").stat().st_size > 10_000
 
@@ -220,18 +265,21 @@ def test_the_robust_losses_rescale_residuals_to_their_rho():
     the identity for small residuals, continuous at Huber's corner, and has a finite
     gradient everywhere, zero included."""
     r = jnp.linspace(-12.0, 12.0, 2401)
+    # Jitted: run op by op, each of the rescaling's and its gradient's operations is
+    # compiled on its own, which took seconds.
+    rescaled = jax.jit(robust_residuals, static_argnums=1)
     for loss, k in ROBUST_SCALE.items():
         a = np.abs(np.asarray(r))
         rho = np.where(a <= k, a**2 / 2, k * a - k**2 / 2) if loss == "huber" else (
             k**2 / 2 * np.log1p((a / k) ** 2))  # fmt: skip
-        np.testing.assert_allclose(np.asarray(robust_residuals(r, loss)) ** 2, 2 * rho,
+        np.testing.assert_allclose(np.asarray(rescaled(r, loss)) ** 2, 2 * rho,
                                    rtol=1e-12, atol=1e-14)  # fmt: skip
-        slope = jax.vmap(jax.grad(lambda x, loss=loss: robust_residuals(x, loss)))(r)
+        slope = jax.jit(jax.vmap(jax.grad(lambda x, loss=loss: robust_residuals(x, loss))))(r)
         assert np.all(np.isfinite(np.asarray(slope)))
         assert abs(float(jax.grad(lambda x, loss=loss: robust_residuals(x, loss))(0.0)) - 1) < 1e-12
     np.testing.assert_array_equal(robust_residuals(r, "squared"), r)
     k = ROBUST_SCALE["huber"]
-    below, above = robust_residuals(jnp.array([k - 1e-9, k + 1e-9]), "huber")
+    below, above = rescaled(jnp.array([k - 1e-9, k + 1e-9]), "huber")
     assert abs(float(above - below)) < 1e-8
 
 
@@ -333,13 +381,7 @@ def test_a_start_at_the_edge_of_the_box_ends_on_a_bound_and_multi_start_recovers
     """Started at 33 m/s, 86 deg and C_l0 0.32, one fit runs into the bounds: it says so
     (not converged, the numbers named). A seeded screen of 16 starts finds the minimum
     the fit from the good start found."""
-    start = eqx.tree_at(lambda d: d.airfoil.cl0, sport, jnp.asarray(0.32))
-    variables = (
-        bj.Variable("speed", 15.0, 35.0, "m/s"),
-        bj.Variable("inclination", 50.0, 89.0, "deg"),
-        bj.Variable("cl0", 0.3, 0.8),
-    )
-    space = bj.DesignSpace(variables, start, _throw(33.0, 86.0))
+    space = bj.DesignSpace(_free(), _with_cl0(sport, 0.32), _throw(33.0, 86.0))
     single = fit(space, observed, bj.SimulationOptions(model=MODEL))
     assert not single.converged and single.at_bounds
     assert single.rms_residual_m > 10 * fitted.rms_residual_m

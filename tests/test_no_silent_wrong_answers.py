@@ -40,8 +40,8 @@ CASES = [
                              "returned": False, "within_model_validity": True}),
     (["--spin-rad-s", "1"], 0, {"outcome": "landed", "succeeded": True,
                                 "within_model_validity": False}),
-    (["--t-max", "1000"], 0, {"outcome": "landed", "succeeded": True,
-                              "within_model_validity": True}),
+    (["--t-max", "10000"], 0, {"outcome": "landed", "succeeded": True,
+                               "within_model_validity": True}),
 ]  # fmt: skip
 
 
@@ -79,12 +79,14 @@ def test_json_is_strict_where_numbers_are_undefined(capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("model", MODEL_NAMES)
 def test_outcomes_do_not_depend_on_t_max(vassberg, model):
-    """The outcomes come from the solver's own steps, so a t_max of 30 s and of 10^4 s
-    (whose save grid is 300 times coarser) give the same flight to rounding."""
+    """The outcomes come from the solver's own steps, so a t_max of 20 s and of 10^4 s
+    (whose save grid is 500 times coarser) give the same flight to rounding. (The
+    commands' default t_max and `CASES`' 10^4 s: the averaged flights are the compiled
+    ones of `test_simulate_edge_inputs`, the same design, model and options.)"""
     throw = paper_throw(vassberg)
     flights = [
         simulate(vassberg, throw, bj.SimulationOptions(model=model, t_max=t_max))
-        for t_max in (30.0, 1e4)
+        for t_max in (20.0, 1e4)
     ]
     names = ["flight_time", "max_height", "max_height_time", "max_distance",
              "closest_approach", "closest_approach_time", "catch_height",
@@ -142,9 +144,11 @@ def test_a_descent_that_touches_the_ground_within_a_step_lands():
         release_height=1.4251475530655844, wind_speed=0.5010681004565836,
         wind_toward=3.5299996275258994,
     )  # fmt: skip
-    throw = mc.throw_at(base, sport, {k: jnp.asarray(v) for k, v in numbers.items()})
+    # float64, not weakly typed, and the save grid of the closest-approach test: the
+    # flight is that test's compiled one (the save grid does not move the solver's steps)
+    throw = mc.throw_at(base, sport, {k: jnp.asarray(v, dtype=float) for k, v in numbers.items()})
     model = bj.SpinAveraged(inflow="pitt-peters", pitching_moment=True)
-    flight = simulate(sport, throw, bj.SimulationOptions(model=model))
+    flight = simulate(sport, throw, bj.SimulationOptions(model=model, n_save=2001))
     tight = simulate(sport, throw, bj.SimulationOptions(model=model, rtol=1e-9, atol=1e-9))
     assert flight.status_name() == "landed" and tight.status_name() == "landed"
     assert abs(float(flight.landing_point[2])) < 1e-9

@@ -144,9 +144,14 @@ def test_the_pitching_moment_lays_the_disk_over(sport):
 def _end_point(design, throw, model, adjoint=None, t_max=0.4):
     """Tight tolerances: at rtol 1e-8 the step-size choices alone move a finite
     difference of this flight by percents (the adjoints agree with each other, and with
-    the finite difference at 1e-10)."""
+    the finite difference at 1e-10). diffrax's stage loop (the averaged model's default)
+    for both models: it compiles the vector field once where the written-out stages
+    (`boomerang_jax.solvers`, the time-accurate default) compile it at every stage, 2.5
+    times the compile of the time-accurate derivative here; tests/test_simulate.py
+    checks the written-out stages against diffrax's."""
     options = bj.SimulationOptions(model=model, t_max=t_max, rtol=1e-10, atol=1e-10,
-                                   n_per_blade=3, adjoint=adjoint)  # fmt: skip
+                                   n_per_blade=3, adjoint=adjoint,
+                                   unroll_stages=False)  # fmt: skip
     return bj.simulate(design, throw, options).end_position
 
 
@@ -170,14 +175,21 @@ def test_gradients_with_inflow_stall_and_moment_match_finite_differences(sport, 
 
     x0 = jnp.array([float(sport.airfoil.cl0), float(sport.airfoil.cm0)])
     direction, h = jnp.array([0.6, 0.8]), 1e-4  # one directional difference
+    # One compiled program (the flight's compile is most of this test's time): the
+    # derivative's program returns the value too, so the two flights of the finite
+    # difference run it as well, instead of compiling the flight alone a second time.
     if adjoint == "forward":
-        derivative = jax.jvp(f, (x0,), (direction,))[1]
-        other = jax.jvp(f, (x0,), (jnp.array([0.8, -0.6]),))[1]
+        jvp = jax.jit(lambda x, t: jax.jvp(f, (x,), (t,)))
+        derivative = jvp(x0, direction)[1]
+        other = jvp(x0, jnp.array([0.8, -0.6]))[1]
         assert np.isfinite(other) and other != 0.0
+        value = lambda x: jvp(x, direction)[0]  # noqa: E731
     else:
-        grad = jax.grad(f)(x0)
+        value_and_grad = jax.jit(jax.value_and_grad(f))
+        grad = value_and_grad(x0)[1]
         assert np.all(np.isfinite(grad)) and np.all(grad != 0.0)
         derivative = grad @ direction
-    fd = (f(x0 + h * direction) - f(x0 - h * direction)) / (2 * h)
+        value = lambda x: value_and_grad(x)[0]  # noqa: E731
+    fd = (value(x0 + h * direction) - value(x0 - h * direction)) / (2 * h)
     assert np.isfinite(derivative) and derivative != 0.0
     np.testing.assert_allclose(derivative, fd, rtol=1e-3)

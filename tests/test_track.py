@@ -204,9 +204,12 @@ def test_files_that_are_not_tracks_are_refused(tmp_path):
 
 @pytest.mark.slow
 def test_simulate_writes_a_track_the_reader_takes(tmp_path, capsys):
+    # The `flights` fixture's model and solver settings (the throw's numbers are no
+    # compile's): the command runs the flight program the fixture compiled.
     path = tmp_path / "throw.csv"
-    argv = ["simulate", "--model", "averaged", "--design", "sport_twoarm", "--json",
-            "--track-csv", str(path), "--track-rate-hz", "30", "--seed", "2"]  # fmt: skip
+    argv = ["simulate", "--model", "averaged", "--inflow", "pitt-peters", "--pitching-moment",
+            "--design", "sport_twoarm", "--json", "--track-csv", str(path),
+            "--track-rate-hz", "30", "--seed", "2"]  # fmt: skip
     assert main(argv) == 0
     result = json.loads(capsys.readouterr().out)
     track = load_track(path)

@@ -28,6 +28,21 @@ COARSE = vw.VortexWake(n_azimuth=24, revolutions=1)
 N_PER_BLADE = 4
 
 
+def _number(x):
+    """A float64 array, not weakly typed: the same abstract value whichever way it was
+    made, so the jitted functions below compile once for every test that calls them."""
+    return jnp.asarray(x, dtype=float)
+
+
+@eqx.filter_jit
+def _wake_loads(data, speed, upflow, spin, spin_momentum, density, abs_eps, pitching):
+    """`vortex_wake_loads` on the `COARSE` lattice, jitted: one compile per ``pitching``
+    serves every state (``spin`` and ``spin_momentum`` traced; pass arrays), where the
+    op-by-op calls took tens of seconds."""
+    return vortex_wake_loads(data, COARSE, speed, upflow, spin, spin_momentum, density, abs_eps,
+                             pitching)  # fmt: skip
+
+
 def test_segment_matches_the_closed_form_with_and_without_core():
     """Katz and Plotkin's angle form ``Gamma / (4 pi h) (cos theta_1 - cos theta_2)``
     along ``r0 x r1``, times the Vatistas core factor ``h^2 / sqrt(r_c^4 + h^4)``."""
@@ -90,7 +105,7 @@ def sport_state(sport):
     model = bj.SpinAveraged(inflow="vortex-wake", pitching_moment=True, vortex_wake=COARSE)
     options = bj.SimulationOptions(model=model, n_per_blade=N_PER_BLADE)
     throw = bj.Throw(speed=SPEED, spin=SPIN, release_height=1.5)
-    params = bj.integrate.flight_parameters(sport, throw, options)
+    params = eqx.filter_jit(bj.integrate.flight_parameters)(sport, throw, options)
     h = float(sport.mass_properties().inertia[2, 2]) * SPIN
     return params, h
 
@@ -106,24 +121,32 @@ def test_quadrature_average_is_the_exact_closed_form(sport_state):
     included (the closed form neglects the rate's in-plane effect through the elements'
     height above the CG plane: the sport boomerang's blades lie in its plane)."""
     params, _ = sport_state
-    data, rho = params.loads, params.air_density
-    psi = vw.sample_azimuths(256, SPIN)
     rate = jnp.array([0.4, -0.7])
-    omega_disk = jnp.array([rate[0], rate[1], SPIN])
     v_disk = _disk_velocity()
     speed, upflow = float(v_disk[0]), -float(v_disk[2])
     inflow = jnp.array([0.6, 0.25, -0.15])
-    rot = vw.rot_z(psi)
-    nodes = jnp.einsum("kab,eb->kea", rot, data.lattice.nodes)  # disk frame, (N, n, 3)
-    x, y = wake_coordinates(nodes[..., :2], jnp.array([1.0, 0.0]), data.disk.radius)
-    linear = (inflow[0] + inflow[1] * x + inflow[2] * y) * data.blades.normal_z
-    for induced, frozen in ((jnp.zeros_like(x), None), (linear, inflow)):
-        quad = quadrature_loads(data.blades, psi, v_disk, omega_disk, induced, rho,
-                                params.abs_eps, pitching=True)  # fmt: skip
-        exact = av.loads_from_moments(
-            data.geometry, av.element_moments(data.geometry, speed, SPIN, True), upflow, rho,
-            rate, frozen, data.disk.radius, speed_inplane=speed, omega=SPIN,
-        )  # fmt: skip
+
+    @eqx.filter_jit  # one compile for the whole comparison, where op by op took seconds
+    def averages(data, rho):
+        psi = vw.sample_azimuths(256, SPIN)
+        omega_disk = jnp.array([rate[0], rate[1], SPIN])
+        rot = vw.rot_z(psi)
+        nodes = jnp.einsum("kab,eb->kea", rot, data.lattice.nodes)  # disk frame, (N, n, 3)
+        x, y = wake_coordinates(nodes[..., :2], jnp.array([1.0, 0.0]), data.disk.radius)
+        linear = (inflow[0] + inflow[1] * x + inflow[2] * y) * data.blades.normal_z
+        moments = av.element_moments(data.geometry, speed, SPIN, True)
+        out = []
+        for induced, frozen in ((jnp.zeros_like(x), None), (linear, inflow)):
+            quad = quadrature_loads(data.blades, psi, v_disk, omega_disk, induced, rho,
+                                    params.abs_eps, pitching=True)  # fmt: skip
+            exact = av.loads_from_moments(
+                data.geometry, moments, upflow, rho, rate, frozen, data.disk.radius,
+                speed_inplane=speed, omega=SPIN,
+            )  # fmt: skip
+            out.append((quad, exact))
+        return out
+
+    for quad, exact in averages(params.loads, params.air_density):
         scale = np.abs(np.asarray(exact.force)).max()
         np.testing.assert_allclose(quad.force, exact.force, atol=2e-4 * scale)
         np.testing.assert_allclose(quad.moment, exact.moment, atol=2e-4 * scale * 0.3)
@@ -135,27 +158,35 @@ def test_the_wake_takes_lift_away(sport_state):
     params, h = sport_state
     v_disk = _disk_velocity()
     speed, upflow = v_disk[0], -v_disk[2]
-    none = precession_coupled_loads(params.loads.geometry, speed, upflow, SPIN, h,
-                                    params.air_density, True)  # fmt: skip
-    wake = vortex_wake_loads(params.loads, COARSE, speed, upflow, SPIN, h, params.air_density,
-                             params.abs_eps, True)  # fmt: skip
+    none = eqx.filter_jit(precession_coupled_loads)(
+        params.loads.geometry, speed, upflow, _number(SPIN), _number(h), params.air_density, True
+    )
+    wake = _wake_loads(params.loads, speed, upflow, _number(SPIN), _number(h),
+                       params.air_density, params.abs_eps, True)  # fmt: skip
     assert 0.0 < float(wake.force[2]) < 0.9 * float(none.force[2])
 
 
-def test_left_handed_boomerang_is_the_mirror_image(sport):
+def test_left_handed_boomerang_is_the_mirror_image(sport, sport_state):
     """The mirror image across the (d1, d3) plane, spun the other way, has the mirrored
-    loads: force (Fx, -Fy, Fz), moment (a pseudo-vector) (-Mx, My, -Mz)."""
+    loads: force (Fx, -Fy, Fz), moment (a pseudo-vector) (-Mx, My, -Mz). With the
+    section pitching moment: the loads without it plus its term, and the compile the
+    other tests here use."""
     mirrored = sport.mirrored()
+    model = bj.SpinAveraged(inflow="vortex-wake", vortex_wake=COARSE)
+    options = bj.SimulationOptions(model=model, n_per_blade=N_PER_BLADE)
+    throw = bj.Throw(speed=SPEED, spin=SPIN, release_height=1.5)
+    # The right-handed load data are `sport_state`'s (the model's pitching-moment switch
+    # does not enter them: `_wake_loads`'s ``pitching`` says whether the loads have it).
+    cases = (
+        (sport, sport_state[0], SPIN),
+        (mirrored, eqx.filter_jit(bj.integrate.flight_parameters)(mirrored, throw, options), -SPIN),
+    )  # fmt: skip
     loads = []
-    for design, spin in ((sport, SPIN), (mirrored, -SPIN)):
-        model = bj.SpinAveraged(inflow="vortex-wake", vortex_wake=COARSE)
-        options = bj.SimulationOptions(model=model, n_per_blade=N_PER_BLADE)
-        throw = bj.Throw(speed=SPEED, spin=abs(spin), release_height=1.5)
-        params = bj.integrate.flight_parameters(design, throw, options)
+    for design, params, spin in cases:
         h = float(design.mass_properties().inertia[2, 2]) * spin
         v = _disk_velocity()
-        loads.append(vortex_wake_loads(params.loads, COARSE, v[0], -v[2], spin, h,
-                                       params.air_density, params.abs_eps))  # fmt: skip
+        loads.append(_wake_loads(params.loads, v[0], -v[2], _number(spin), _number(h),
+                                 params.air_density, params.abs_eps, True))  # fmt: skip
     right, left = loads
     flip = np.array([1.0, -1.0, 1.0])
     np.testing.assert_allclose(left.force, flip * np.asarray(right.force), rtol=1e-9, atol=1e-12)
@@ -172,12 +203,12 @@ def test_vortex_wake_loads_gradient_matches_finite_differences(sport_state):
     def loads(x):
         foil = params.loads.blades.airfoil
         data = eqx.tree_at(lambda d: d.blades.airfoil.cl0, params.loads, foil.cl0 + x[2])
-        out = vortex_wake_loads(data, COARSE, x[0], x[1], SPIN, h, params.air_density,
-                                params.abs_eps, True)  # fmt: skip
+        out = _wake_loads(data, x[0], x[1], _number(SPIN), _number(h), params.air_density,
+                          params.abs_eps, True)  # fmt: skip
         return jnp.stack([out.force[2], out.moment[1]])
 
     x = jnp.array([float(v[0]), -float(v[2]), 0.0])
-    jac = np.asarray(jax.jacfwd(loads)(x))
+    jac = np.asarray(jax.jit(jax.jacfwd(loads))(x))
     assert np.all(np.isfinite(jac))
     step = np.array([1e-4, 1e-4, 1e-6])
     for j in range(3):
@@ -198,20 +229,28 @@ def test_vortex_wake_is_refused_where_it_does_not_apply():
 
 @pytest.mark.slow
 def test_a_flight_in_the_wake_has_the_finite_difference_gradient(sport):
-    """d(position x at 1 s, farthest distance) / d(speed) of the first second of the
-    73 deg throw in the vortex wake (the default 96 samples a revolution, 3 elements a
-    blade): reverse mode against central differences. (Coarser lattices make the field
-    rough enough that the flight runs out of steps: 24 and 48 samples did.)"""
-    model = bj.SpinAveraged(inflow="vortex-wake", pitching_moment=True)
-    options = bj.SimulationOptions(model=model, n_per_blade=3, t_max=1.0)
+    """d(position x at 0.5 s, farthest distance) / d(speed) of the first half second of
+    the 73 deg throw in the vortex wake: reverse mode (the model's checkpointed adjoint)
+    against central differences; the flight is still airborne (no event, no step
+    limit). On a coarse lattice, 48 samples a revolution and 2 elements a blade, with a
+    core of 0.3 mean chords: the same code, a ninth of the default lattice's
+    influence matrix (96 samples, 3 elements a blade), and a ninth of its flight's run
+    time, which made this the suite's slowest test. (With the default 0.1-chord core the
+    coarser lattices make the field rough enough that the flight runs out of steps: 24
+    and 48 samples did. With the 0.3-chord core 48 samples take the default lattice's
+    number of steps; 32 take several times more, or run out.)"""
+    wake = vw.VortexWake(n_azimuth=48, core_chords=0.3)
+    model = bj.SpinAveraged(inflow="vortex-wake", pitching_moment=True, vortex_wake=wake)
+    options = bj.SimulationOptions(model=model, n_per_blade=2, t_max=0.5)
 
     def outcome(speed):
         throw = bj.Throw(speed=speed, spin=SPIN, inclination=73 * math.pi / 180,
                          release_height=1.5)  # fmt: skip
         flight = bj.simulate(sport, throw, options)
-        return jnp.stack([flight.end_position[0], flight.max_distance])
+        return jnp.stack([flight.end_position[0], flight.max_distance]), flight.status
 
-    grad = np.asarray(jax.jit(jax.jacrev(outcome))(jnp.asarray(SPEED)))
-    f, h = jax.jit(outcome), 1e-3
+    grad, status = jax.jit(jax.jacrev(outcome, has_aux=True))(jnp.asarray(SPEED))
+    assert int(status) == bj.Status.AIRBORNE  # a smooth flight: no event, no step limit
+    f, h = jax.jit(lambda s: outcome(s)[0]), 1e-3
     fd = (np.asarray(f(jnp.asarray(SPEED + h))) - np.asarray(f(jnp.asarray(SPEED - h)))) / (2 * h)
-    np.testing.assert_allclose(grad, fd, rtol=2e-3)
+    np.testing.assert_allclose(np.asarray(grad), fd, rtol=2e-3)
