@@ -7,7 +7,7 @@ On import, unless ``XLA_FLAGS`` already names it, this package turns off XLA's
 concurrency-optimised CPU scheduler (``--xla_cpu_enable_concurrency_optimized_scheduler
 =false``) with jaxlib 0.10, the version it was checked on (XLA aborts on a flag it does
 not know, so other versions are left alone). It only takes effect if no JAX
-computation has run yet. Why: README, Speed (the time-accurate gradient's backward
+computation has run yet. Why: docs/speed.md (the time-accurate gradient's backward
 loop is thousands of small sequential steps). Scheduling changes the order of
 execution, not the arithmetic. Set the flag yourself to keep XLA's default.
 """
@@ -24,7 +24,7 @@ if _JAXLIB_MINOR == ("0", "10") and _SCHEDULER_FLAG not in _os.environ.get("XLA_
 
 # The public names are imported on first use (PEP 562), not here: `import boomerang_jax`
 # then costs only JAX's own import where a command needs no diffrax, optax or
-# optimistix (README, Speed, Fast starts). ``bj.X`` and ``from boomerang_jax import X``
+# optimistix (docs/speed.md, Fast starts). ``bj.X`` and ``from boomerang_jax import X``
 # work as before.
 _SUBMODULES = (
     "aero",

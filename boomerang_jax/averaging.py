@@ -160,7 +160,7 @@ def element_moments(geometry: DiskGeometry, speed_inplane, omega, pitching: bool
     P is sparse and written out here (tests/test_averaging.py checks it against the
     dense contraction). Per-element arrays with the small axes unrolled, not one
     broadcast product, whose CPU fusion by XLA recomputes the basis moments for every
-    output entry (README, Speed).
+    output entry (docs/speed.md).
     """
     m = _basis_columns(speed_inplane + 0.0 * geometry.p_n, -omega * geometry.p_n)
     foil, tau = geometry.airfoil, geometry.twist

@@ -21,7 +21,7 @@ before it runs anything in JAX. A cached program computes exactly what a fresh c
 would; only the compile is skipped. Every program is stored (`MIN_COMPILE_S` is 0): a
 command also runs dozens of single operations outside its compiled flights (loading the
 design, building the throw, the outcome numbers), each its own small program, and
-reading one from the cache is quicker than compiling it (README, Speed, Fast starts). The
+reading one from the cache is quicker than compiling it (docs/speed.md, Fast starts). The
 folder holds a few hundred kB to a few MB per command and set of options; JAX never
 deletes from it, and deleting it is always safe.
 

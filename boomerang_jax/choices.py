@@ -1,5 +1,5 @@
 """The command line's choice lists that live in heavy modules, kept here so that
-building the ``boomerang`` parser imports no optimiser or solver library (README, Speed,
+building the ``boomerang`` parser imports no optimiser or solver library (docs/speed.md,
 Fast starts). The modules that use them import them from here."""
 
 LOSSES = ("squared", "huber", "cauchy")  # `boomerang_jax.fit`'s track losses

@@ -300,6 +300,10 @@ def _montecarlo(args) -> int:
     scatter = mc.realistic_scatter(throw, design)
     options = SimulationOptions(model=_model_from_args(args), **_air_and_gravity(args))
     options = mc.options_for(args.fidelity, options)
+    if args.sensitivity_samples > 0:  # its program loads while the throws fly
+        mc.prefetch_sensitivities(
+            design, throw, scatter, min(args.n, args.sensitivity_samples), options
+        )
     result = mc.run(
         design, throw, scatter, args.n, jax.random.key(args.seed), options,
         chunk=args.chunk, progress=not args.quiet,
@@ -611,6 +615,28 @@ def _draw(args) -> int:
     return 0
 
 
+def _reproduce(args) -> int:
+    """``boomerang reproduce``: every paper reproduction into one folder with an index."""
+    from . import reproduce
+    from .outputs import check_folder
+
+    chosen = reproduce.selected(args.only, args.skip)
+    experiments = reproduce.experiments_folder(args.experiments)
+    out = check_folder(args.out, "--out")
+    summary = reproduce.run(out, chosen, experiments, progress=not args.quiet)
+    failed = [r["name"] for r in summary["reproductions"] if r["returncode"] != 0]
+    for r in summary["reproductions"]:
+        agree = sum(bool(x["agrees"]) for x in r["records"])
+        numbers = f"{agree} of {len(r['records'])} paper numbers agree" if r["records"] else ""
+        state = "ran" if r["returncode"] == 0 else "FAILED"
+        print(f"{r['name']:<16} {state:<7} {r['seconds']:7.1f} s  {numbers}")
+    print(f"written: {out / 'index.html'}, {out / 'reproduce.json'}")
+    if failed:
+        print(f"boomerang reproduce: failed: {', '.join(failed)} (index.html shows their errors)",
+              file=sys.stderr)  # fmt: skip
+    return 1 if failed else 0
+
+
 def _new_design(args) -> int:
     """``boomerang new-design NAME``: a commented template design file."""
     import re
@@ -851,6 +877,10 @@ EXAMPLES = {
     "new-design": """\
   boomerang new-design my_boomerang        # writes my_boomerang.toml
   boomerang theory --design my_boomerang.toml""",
+    "reproduce": """\
+  boomerang reproduce                       # all, into out/reproduce/index.html
+  boomerang reproduce --skip layover        # the paper's figures and table only (minutes)
+  boomerang reproduce --only vn_contours,theory_table --out out/quick""",
     "montecarlo": """\
   boomerang montecarlo --n 2000             # the paper's throw, scattered, averaged model
   boomerang montecarlo --n 1000 --model time-accurate --catch-radius-m 2 --json""",
@@ -884,6 +914,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .choices import FIDELITIES, LOSSES, SCREEN_KEPT, STUDIES
     from .inflow import INFLOW_KINDS
     from .models import MODELS
+    from .reproduce import NAMES
 
     def add_model_arguments(command, default_model):
         command.add_argument("--model", choices=list(MODELS), default=default_model)
@@ -1067,6 +1098,18 @@ def build_parser() -> argparse.ArgumentParser:
     new.add_argument("--force", action="store_true", help="replace an existing file")
     new.set_defaults(run=_new_design)
 
+    again = _command(commands, "reproduce", "run every paper reproduction again (experiments/) "
+                     "into one folder with an index.html of figures and numbers")  # fmt: skip
+    again.add_argument("--out", default="out/reproduce", help="output folder")
+    again.add_argument("--only", default=None, help=f"comma-separated, of: {', '.join(NAMES)}")
+    again.add_argument("--skip", default=None, help="comma-separated names to leave out")
+    again.add_argument(
+        "--experiments", default=None,
+        help="the folder of the scripts (default: ./experiments, else the source checkout's)",
+    )  # fmt: skip
+    again.add_argument("--quiet", action="store_true", help="no progress lines")
+    again.set_defaults(run=_reproduce)
+
     carlo = _command(
         commands, "montecarlo", "catch probability over scattered throws and winds (vmapped)"
     )
@@ -1101,16 +1144,30 @@ def main(argv=None) -> int:
 
     jax.config.update("jax_enable_x64", True)
     from .cache import enable
+    from .cpu_devices import use_cores
     from .validation import DesignError
 
-    enable()  # JAX's persistent compilation cache (boomerang_jax.cache)
-
     try:
+        use_cores()  # a CPU device per core (boomerang_jax.cpu_devices)
+        enable()  # JAX's persistent compilation cache (boomerang_jax.cache)
         return args.run(args)
     except DesignError as error:
         print(f"boomerang {args.command}: error: {error}", file=sys.stderr)
         return 2
 
 
+def entry() -> None:
+    """The ``boomerang`` command: `main`, then the process ends at once with its exit
+    status, the output flushed. Python's own shutdown (freeing every module and JAX's
+    compiled programs one by one) would add a few tenths of a second to every command
+    and write nothing: each output file is complete and closed when `main` returns."""
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -203,7 +203,7 @@ def gain_matrix(kind: str, v0, speed_inplane, upflow) -> Float[Array, "3 3"]:
 
 # The solve's 3x3 algebra as broadcasts and sums, not matrix products: XLA fuses these
 # into a few elementwise kernels, where each small matrix product is a kernel of its own
-# (on a CPU the launches cost more than the arithmetic; measured in the README, Speed).
+# (on a CPU the launches cost more than the arithmetic; measured in docs/speed.md).
 def _mat_vec(a, x):
     return jnp.sum(a * x, axis=-1)
 

@@ -4,7 +4,7 @@ The model (`boomerang_jax.models`) supplies the state, its vector field and rele
 state, its own events and its default settings; `solve` integrates it on one flat state
 vector with an explicit 5th-order Runge-Kutta pair with an embedded error estimate and
 an adaptive (integral) step-size controller: the problems are smooth and non-stiff. The
-default is Dopri5 (``SimulationOptions.solver``; README, Speed, compares the pairs).
+default is Dopri5 (``SimulationOptions.solver``; docs/speed.md compares the pairs).
 Where ``SimulationOptions.unrolled``, the Runge-Kutta stages are written out
 (`boomerang_jax.solvers`). Ground contact, the optional catch and the model's own
 events are continuous `diffrax.Event`s: each condition is positive until its event, which
@@ -66,13 +66,13 @@ def flat_problem(model, throw):
     """The model's vector field and release state on one flat vector: ``(term, y0,
     unravel)``, ``unravel`` turning a flat state back into the model's state pytree.
     The solvers work on the flat vector: per-leaf bookkeeping (stage sums, error norm,
-    step selection, interpolation, checkpoints) costs more with a pytree state (README,
-    Speed)."""
+    step selection, interpolation, checkpoints) costs more with a pytree state
+    (docs/speed.md)."""
     y0, unravel = ravel_pytree(model.initial_state(throw))
 
     # One jitted function: an outer trace (a solve, its gradient) traces the field once
-    # and calls it at every solver stage, instead of tracing it again at each (README,
-    # Speed, Fast starts). It is inlined when compiled: the arithmetic is the same.
+    # and calls it at every solver stage, instead of tracing it again at each
+    # (docs/speed.md, Fast starts). It is inlined when compiled: the arithmetic is the same.
     @eqx.filter_jit
     def flat_field(t, y, args):
         return ravel_pytree(model.vector_field(t, unravel(y), args))[0]
@@ -152,7 +152,7 @@ def _solver(options):
 
 
 def _controller(options):
-    # The plain I controller (why not a PI controller: README, Speed).
+    # The plain I controller (why not a PI controller: docs/speed.md).
     return dfx.PIDController(rtol=options.rtol, atol=options.atol)
 
 

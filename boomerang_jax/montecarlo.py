@@ -51,7 +51,7 @@ from jaxtyping import Array, Float
 from .models import AbstractFlightModel
 from .options import SimulationOptions
 from .status import Status, normal_end
-from .stored_programs import stored
+from .stored_programs import prefetch, stored
 from .throw import (
     Throw,
     horizontal_wind,
@@ -194,17 +194,25 @@ class ThrowScatter(eqx.Module):
             raise DesignError("scatter chi or spin, not both")
 
     def sample(self, key, n: int) -> dict:
-        """``{name: (n,) array}`` of the scattered numbers (bit-identical for a key)."""
-        keys = jax.random.split(key, len(NUMBERS))
-        return {
-            name: getattr(self, name).sample(k, n)
-            for name, k in zip(NUMBERS, keys, strict=True)
-            if getattr(self, name) is not None
-        }
+        """``{name: (n,) array}`` of the scattered numbers (bit-identical for a key; one
+        compiled program per ``n``)."""
+        return _sample(self, key, n)
 
     def spreads(self) -> dict:
-        """Standard deviation of each scattered number."""
-        return {n: float(getattr(self, n).spread) for n in NUMBERS if getattr(self, n) is not None}
+        """Standard deviation of each scattered number (floats, computed in NumPy)."""
+        concrete = jax.tree_util.tree_map(np.asarray, self)
+        return {n: float(getattr(concrete, n).spread) for n in NUMBERS
+                if getattr(self, n) is not None}  # fmt: skip
+
+
+@stored
+def _sample(scatter: ThrowScatter, key, n: int) -> dict:
+    keys = jax.random.split(key, len(NUMBERS))
+    return {
+        name: getattr(scatter, name).sample(k, n)
+        for name, k in zip(NUMBERS, keys, strict=True)
+        if getattr(scatter, name) is not None
+    }
 
 
 def realistic_scatter(throw: Throw, design) -> ThrowScatter:
@@ -215,7 +223,7 @@ def realistic_scatter(throw: Throw, design) -> ThrowScatter:
     repeatability, and the same for the other angles; speed and spin vary by a few
     percent between good throws."""
     radius = float(design.reference_quantities().radius)
-    chi = float(tip_speed_ratio(throw.spin, radius, throw.speed))
+    chi = tip_speed_ratio(float(throw.spin), radius, float(throw.speed))
     return ThrowScatter(
         speed=Normal(throw.speed, 0.05 * throw.speed),
         chi=Normal(chi, 0.05),
@@ -267,12 +275,15 @@ def valid_throws(design, base: Throw, numbers: dict):
     return ~jnp.any(jnp.stack(list(broken.values())), axis=0)
 
 
+@stored
+def _violation_masks(design, base: Throw, numbers: dict) -> dict:
+    return throw_violations(_sampled_throws(base, design, numbers))
+
+
 def first_violations(design, base: Throw, numbers: dict) -> np.ndarray:
     """Per sampled throw (concrete numbers), the first rule it breaks, in the order a
     single `Throw` checks them, or ``""`` where it is valid (a NumPy string array)."""
-    broken = jax.tree_util.tree_map(
-        np.asarray, throw_violations(_sampled_throws(base, design, numbers))
-    )
+    broken = jax.tree_util.tree_map(np.asarray, _violation_masks(design, base, numbers))
     first = np.full(np.shape(next(iter(broken.values()))), "", dtype=object)
     for rule, mask in broken.items():
         first[(first == "") & mask] = rule
@@ -283,12 +294,12 @@ def first_violations(design, base: Throw, numbers: dict) -> np.ndarray:
 #: (the same for both models). ``exact`` is the options as given (the defaults: 6
 #: blade elements a blade, rtol = atol = 1e-6), for design work. ``fast`` is for
 #: throughput: 3 elements a blade and rtol = atol = 1e-5, the cheapest setting that
-#: ``experiments/averaged_cost.py`` priced (its cost and landing error: README,
-#: Speed), applied to the time-accurate model too. What it costs in outcomes is
+#: ``experiments/averaged_cost.py`` priced (its cost and landing error:
+#: docs/speed.md), applied to the time-accurate model too. What it costs in outcomes is
 #: measured, not assumed:
 #: ``python experiments/benchmark.py --mc-fidelity`` flies the same 10^4 throws with
 #: both presets (catch probabilities with their Wilson intervals, mean catch error)
-#: and times both (README, Monte-Carlo).
+#: and times both (docs/montecarlo.md, Fidelity presets).
 FIDELITIES = {
     "exact": {},
     "fast": dict(n_per_blade=3, rtol=1e-5, atol=1e-5),
@@ -384,10 +395,7 @@ def run(
         raise DesignError(f"the scatter gives no valid throw in {n}: {rules}; narrow it")
     valid_samples = {k: v[flown] for k, v in samples.items()}
     devices = jax.devices()
-    mesh = Mesh(np.array(devices), ("batch",))
-    sharded = NamedSharding(mesh, PartitionSpec("batch"))
-    size = min(chunk, m)
-    size = -(-size // len(devices)) * len(devices)  # a multiple of the device count
+    size = _padded_size(min(chunk, m))
 
     start = time.perf_counter()
     if order:
@@ -400,7 +408,7 @@ def run(
     for c in range(n_chunks):
         index = permutation[c * size : (c + 1) * size]
         index = np.concatenate([index, np.repeat(index[-1:], size - index.shape[0])])
-        numbers = {k: jax.device_put(v[index], sharded) for k, v in samples.items()}
+        numbers = _on_devices({k: v[index] for k, v in samples.items()})
         chunks.append(jax.tree_util.tree_map(np.asarray, _fly(design, base, numbers, options)))
         if progress:
             done = int(30 * (c + 1) / n_chunks)
@@ -426,6 +434,31 @@ def run(
     )
 
 
+def _padded_size(size: int) -> int:
+    """``size`` rounded up to a multiple of the device count."""
+    count = len(jax.devices())
+    return -(-size // count) * count
+
+
+def _batch_sharding() -> NamedSharding:
+    """The first axis split over every device (a one-axis mesh)."""
+    return NamedSharding(Mesh(np.array(jax.devices()), ("batch",)), PartitionSpec("batch"))
+
+
+def _on_devices(numbers: dict) -> dict:
+    """Batch arrays (first axis a multiple of the device count) sharded along that axis
+    over every device (one device: placed on it)."""
+    sharding = _batch_sharding()
+    return {k: jax.device_put(v, sharding) for k, v in numbers.items()}
+
+
+def _padded(numbers: dict, size: int) -> dict:
+    """The batch arrays padded to ``size`` rows by repeating the last row."""
+    n = len(next(iter(numbers.values())))
+    index = np.arange(size).clip(max=n - 1)
+    return {k: np.asarray(v)[index] for k, v in numbers.items()}
+
+
 def _expected_flight_time(design, base, samples, options, size, progress):
     """A cheap predictor of each throw's flight time, to group similar flights."""
     pilot = options.model.pilot
@@ -445,7 +478,7 @@ def _expected_flight_time(design, base, samples, options, size, progress):
     out = []
     for c in range(-(-n // size)):
         index = np.arange(c * size, (c + 1) * size).clip(max=n - 1)
-        part = {k: v[index] for k, v in samples.items()}
+        part = _on_devices({k: v[index] for k, v in samples.items()})
         out.append(np.asarray(_fly(design, base, part, pilot)["flight_time"]))
     return np.concatenate(out)[:n]
 
@@ -534,12 +567,15 @@ def sensitivities(design, base, scatter, samples: dict, options=None):
     options = SimulationOptions(model="averaged") if options is None else options
     keep = first_violations(design, base, samples) == ""
     samples = {k: np.asarray(v)[keep] for k, v in samples.items()}
-
-    grads = _catch_error_gradients(design, base, samples, options)
+    n = int(keep.sum())
+    if n == 0:
+        raise DesignError("sensitivities: none of the samples is a valid throw")
+    numbers = _on_devices(_padded(samples, _padded_size(n)))
+    grads = _catch_error_gradients(design, base, numbers, options)
     spreads = scatter.spreads()
     rows = []
     for name, g in grads.items():
-        g = np.asarray(g)
+        g = np.asarray(g)[:n]
         g = g[np.isfinite(g)]
         mean = float(g.mean()) if g.size else float("nan")
         mean_abs = float(np.abs(g).mean()) if g.size else float("nan")
@@ -553,6 +589,17 @@ def sensitivities(design, base, scatter, samples: dict, options=None):
             }
         )
     return sorted(rows, key=lambda r: -r["metres_per_sigma"])
+
+
+def prefetch_sensitivities(design, base, scatter, k: int, options=None) -> bool:
+    """Start loading the compiled program of `sensitivities` at ``k`` valid samples of
+    ``scatter`` in the background (`boomerang_jax.stored_programs.prefetch`), e.g. before
+    `run`, whose flights then run beside the load. Returns whether a load started (the
+    store on and the program stored by an earlier run); the results never depend on it."""
+    options = SimulationOptions(model="averaged") if options is None else options
+    shape = jax.ShapeDtypeStruct((_padded_size(k),), np.float64, sharding=_batch_sharding())
+    numbers = {n: shape for n in NUMBERS if getattr(scatter, n) is not None}
+    return prefetch(_catch_error_gradients, design, base, numbers, options)
 
 
 @stored

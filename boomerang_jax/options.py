@@ -105,7 +105,7 @@ class SimulationOptions(eqx.Module):
 
     @property
     def adjoint_method(self) -> str:
-        """``adjoint``, or the model's default (why each: README, Speed)."""
+        """``adjoint``, or the model's default (why each: docs/speed.md)."""
         return self.model.defaults.adjoint if self.adjoint is None else self.adjoint
 
     @property

@@ -2,7 +2,7 @@
 
 JAX's persistent compilation cache (`boomerang_jax.cache`) skips XLA's compile, but its
 key is the traced program: every process still traces and lowers each flight before
-the cache can answer (what that costs: README, Speed, Fast starts). `stored` wraps a
+the cache can answer (what that costs: docs/speed.md, Fast starts). `stored` wraps a
 function like ``equinox.filter_jit`` (arrays are its inputs, everything else is static)
 and, while a folder is set (`enable`; the commands set one beside the compilation
 cache), keeps each traced program as a serialized ``jax.export.Exported`` under a key
@@ -18,7 +18,10 @@ over what could change it:
 A static value that `describe` cannot name exactly (a lambda, a closure, an object
 without a value-complete description) makes the call unstorable: it runs as
 ``filter_jit`` would. So do calls inside another trace (tracer inputs), calls with
-keyword arguments and calls with the inputs on several devices.
+keyword arguments and calls whose inputs are spread over devices other than by one
+`NamedSharding` mesh. Inputs sharded over one mesh (a Monte-Carlo chunk's batch axis,
+``jax.sharding``) are exported with those shardings (the other inputs replicated over
+the mesh), and the mesh's shape and each input's partition spec are in the key.
 
 Once the program is on disk, a call deserializes it and runs it; its compiled form then
 comes from the compilation cache. The first call runs the deserialized program too, so
@@ -37,11 +40,13 @@ import functools
 import hashlib
 import importlib.metadata
 import sys
+import threading
 from pathlib import Path
 
 import equinox as eqx
 import jax
 import numpy as np
+from jax.sharding import NamedSharding, PartitionSpec
 
 VERSION = 1  # of the key and the file layout
 LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "optax", "numpy")
@@ -49,6 +54,7 @@ LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "opt
 _folder: Path | None = None
 _programs: dict = {}  # key -> the jitted call of its deserialized program (this process)
 _unstorable: set = set()  # keys whose output jax.export cannot serialize
+_loading: dict = {}  # key -> the thread loading its program (prefetch)
 
 
 class Unstorable(Exception):
@@ -145,18 +151,19 @@ def _describe_structure(treedef) -> str:
     return f"{kind.__module__}.{kind.__qualname__}[{describe(aux)}]({children})"
 
 
-def _key(name: str, leaves, treedef, dynamic) -> str:
+def _key(name: str, leaves, treedef, dynamic, shardings) -> str:
     parts = [
         _environment(),
         name,
         f"x64={jax.config.jax_enable_x64}",
         jax.default_backend(),
         _describe_structure(treedef),
+        _describe_shardings(shardings),
     ]
     for leaf, is_input in zip(leaves, dynamic, strict=True):
         if is_input:
             weak = getattr(leaf, "weak_type", False)
-            parts.append(f"in:{np.dtype(leaf.dtype)}{tuple(leaf.shape)}:{weak}")
+            parts.append(f"in:{leaf.dtype}{tuple(leaf.shape)}:{weak}")  # key<fry> too
         else:
             parts.append(describe(leaf))
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
@@ -167,6 +174,45 @@ def _single_device(array) -> bool:
     return sharding is None or len(sharding.device_set) == 1
 
 
+def _shardings(inputs):
+    """``None`` where every input is on one device (a program for any one device), else
+    each input's `NamedSharding` over the one mesh of the sharded inputs, the others
+    replicated over it; `Unstorable` for any other layout."""
+    spread = [x.sharding for x in inputs if not _single_device(x)]
+    if not spread:
+        return None
+    mesh = spread[0].mesh if isinstance(spread[0], NamedSharding) else None
+    if mesh is None or any(not isinstance(s, NamedSharding) or s.mesh != mesh for s in spread):
+        raise Unstorable("inputs sharded other than over one mesh")
+    return [
+        NamedSharding(mesh, PartitionSpec()) if _single_device(x) else x.sharding for x in inputs
+    ]
+
+
+def _describe_shardings(shardings) -> str:
+    if shardings is None:
+        return "one device"
+    mesh = shardings[0].mesh
+    specs = ";".join(str(tuple(s.spec)) for s in shardings)
+    return f"mesh{tuple(mesh.shape.items())}:{specs}"
+
+
+def _signature(name, args, is_input=eqx.is_array):
+    """``(key, leaves, treedef, dynamic, inputs, shardings)`` of a call, or None where it
+    cannot be stored (tracer inputs, an undescribable static, an odd sharding)."""
+    leaves, treedef = jax.tree_util.tree_flatten(args)
+    dynamic = [is_input(leaf) for leaf in leaves]
+    inputs = [leaf for leaf, d in zip(leaves, dynamic, strict=True) if d]
+    if any(isinstance(x, jax.core.Tracer) for x in inputs):
+        return None
+    try:
+        shardings = _shardings(inputs)
+        key = _key(name, leaves, treedef, dynamic, shardings)
+    except Unstorable:
+        return None
+    return key, leaves, treedef, dynamic, inputs, shardings
+
+
 def stored(fn):
     """``equinox.filter_jit(fn)``, whose traced programs are kept on disk while the
     store is on (module docstring)."""
@@ -175,28 +221,69 @@ def stored(fn):
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
-        if _folder is None or kwargs or len(jax.devices()) > 1:
+        if _folder is None or kwargs:
             return jitted(*args, **kwargs)
-        leaves, treedef = jax.tree_util.tree_flatten(args)
-        dynamic = [eqx.is_array(leaf) for leaf in leaves]
-        inputs = [leaf for leaf, d in zip(leaves, dynamic, strict=True) if d]
-        if any(isinstance(x, jax.core.Tracer) or not _single_device(x) for x in inputs):
+        signature = _signature(name, args)
+        if signature is None or signature[0] in _unstorable:
             return jitted(*args)
-        try:
-            key = _key(name, leaves, treedef, dynamic)
-        except Unstorable:
-            return jitted(*args)
-        if key in _unstorable:
-            return jitted(*args)
+        key, leaves, treedef, dynamic, inputs, shardings = signature
+        loading = _loading.pop(key, None)
+        if loading is not None:
+            loading.join()
         program = _programs.get(key) or _load(key)
         if program is None:
-            program = _export(key, fn, leaves, treedef, dynamic, inputs)
+            program = _export(key, fn, leaves, treedef, dynamic, inputs, shardings)
             if program is None:
                 return jitted(*args)
         return program(*inputs)
 
     call.jitted = jitted
+    call.stored_name = name
     return call
+
+
+def prefetch(call, *args) -> bool:
+    """Start loading the stored program of ``call(*args)`` (a `stored` function) in a
+    background thread, so that the call, made later, finds it compiled. ``args`` are as
+    for the call, with ``jax.ShapeDtypeStruct`` (shape, dtype, sharding) allowed in place
+    of any array. Reading, deserializing and compiling (from the compilation cache) run
+    outside Python's lock, beside whatever the caller computes meanwhile. Returns whether
+    a load was started: never while the store is off, for an unstorable call, or for a
+    program not on disk yet (tracing is left to the call itself). A call with other
+    arguments is unaffected."""
+    if _folder is None:
+        return False
+
+    def is_input(leaf):
+        return eqx.is_array(leaf) or isinstance(leaf, jax.ShapeDtypeStruct)
+
+    signature = _signature(call.stored_name, args, is_input)
+    if signature is None:
+        return False
+    key, *_, inputs, _ = signature
+    if key in _programs or key in _loading or not (_folder / f"{key}.exported").exists():
+        return False
+    shapes = [_shape(x) for x in inputs]
+
+    def load():
+        program = _load(key)
+        if program is not None:
+            try:
+                program.lower(*shapes).compile()
+            except Exception:  # the call itself will say what is wrong
+                pass
+
+    thread = threading.Thread(target=load, name=f"prefetch {call.stored_name}", daemon=True)
+    _loading[key] = thread
+    thread.start()
+    return True
+
+
+def _shape(x) -> jax.ShapeDtypeStruct:
+    sharding = getattr(x, "sharding", None)
+    sharding = None if sharding is None or _single_device(x) else sharding
+    return jax.ShapeDtypeStruct(x.shape, x.dtype, weak_type=getattr(x, "weak_type", False),
+                                sharding=sharding)  # fmt: skip
 
 
 def _load(key):
@@ -213,7 +300,7 @@ def _load(key):
     return program
 
 
-def _export(key, fn, leaves, treedef, dynamic, inputs):
+def _export(key, fn, leaves, treedef, dynamic, inputs, shardings):
     statics = [None if d else leaf for leaf, d in zip(leaves, dynamic, strict=True)]
 
     def flat(*arrays):
@@ -221,13 +308,13 @@ def _export(key, fn, leaves, treedef, dynamic, inputs):
         full = [next(it) if d else s for s, d in zip(statics, dynamic, strict=True)]
         return fn(*jax.tree_util.tree_unflatten(treedef, full))
 
-    shapes = [jax.ShapeDtypeStruct(x.shape, x.dtype, weak_type=getattr(x, "weak_type", False))
-              for x in inputs]  # fmt: skip
+    shapes = [_shape(x) for x in inputs]
     # Custom calls (LAPACK's, here) have no ABI guarantee across jaxlib versions; the key
     # holds the exact versions and the platform, so every target is allowed.
     allow = [jax.export.DisabledSafetyCheck.custom_call("ALL")]
     try:
-        data = jax.export.export(jax.jit(flat), disabled_checks=allow)(*shapes).serialize()
+        jitted = jax.jit(flat) if shardings is None else jax.jit(flat, in_shardings=shardings)
+        data = jax.export.export(jitted, disabled_checks=allow)(*shapes).serialize()
     except Exception:  # e.g. an output jax.export cannot serialize (module docstring)
         _unstorable.add(key)
         return None
@@ -245,5 +332,8 @@ def _export(key, fn, leaves, treedef, dynamic, inputs):
 
 def clear():
     """Forget the programs loaded in this process (the files stay)."""
+    for thread in list(_loading.values()):
+        thread.join()
+    _loading.clear()
     _programs.clear()
     _unstorable.clear()

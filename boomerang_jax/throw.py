@@ -13,7 +13,9 @@ left, so that lift curves the path to the left; the spin is counter-clockwise ab
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from . import rotations
@@ -57,19 +59,21 @@ def _ground_message(height, elev):
     )
 
 
-#: Rules that join several numbers of a `Throw`: (rule name, fields, broken(*fields) ->
-#: bool array, message(*concrete fields) for one throw), checked after the ranges.
+#: Rules that join several numbers of a `Throw`: (rule name, fields, broken(xp, *fields)
+#: -> bool array, message(*concrete fields) for one throw), checked after the ranges.
+#: ``xp`` is the array namespace: NumPy for a single throw's concrete numbers (no JAX
+#: dispatch at construction), ``jax.numpy`` in `throw_violations` (traceable).
 _JOINT_RULES = (
     (
         "throw.inclination < |elevation|",
         ("inclination", "elevation"),
-        lambda incl, elev: jnp.cos(incl) > jnp.cos(elev) + 1e-12,
+        lambda xp, incl, elev: xp.cos(incl) > xp.cos(elev) + 1e-12,
         _inclination_message,
     ),
     (
         "throw.elevation <= 0 from the ground",
         ("release_height", "elevation"),
-        lambda height, elev: (jnp.asarray(height) == 0.0) & (jnp.asarray(elev) <= 0.0),
+        lambda xp, height, elev: (xp.asarray(height) == 0.0) & (xp.asarray(elev) <= 0.0),
         _ground_message,
     ),
 )
@@ -104,7 +108,7 @@ def throw_violations(throw) -> dict:
     for name, limits in THROW_RANGES:
         out[f"throw.{name}"] = per_throw(_outside(getattr(throw, name), **limits))
     for rule, fields, broken, _ in _JOINT_RULES:
-        out[rule] = per_throw(broken(*(getattr(throw, f) for f in fields)))
+        out[rule] = per_throw(broken(jnp, *(getattr(throw, f) for f in fields)))
     return out
 
 
@@ -146,7 +150,7 @@ class Wind(eqx.Module):
 def tip_speed_ratio(spin, radius, speed):
     """``chi = |omega| R / V`` (Eqn 17, Table I): blade-tip speed from the spin rate
     (rad/s) at radius ``R`` (m) over the flight speed ``V`` (m/s)."""
-    return jnp.abs(spin) * radius / speed
+    return abs(spin) * radius / speed  # abs, not jnp.abs: floats stay floats
 
 
 def spin_from_tip_speed_ratio(chi, radius, speed):
@@ -161,8 +165,11 @@ def calm() -> Wind:
 
 
 def horizontal_wind(speed, toward) -> Wind:
-    """Uniform horizontal wind of ``speed`` (m/s) blowing toward azimuth ``toward`` (rad)."""
-    return Wind(velocity=jnp.stack([speed * jnp.cos(toward), speed * jnp.sin(toward), 0.0 * speed]))
+    """Uniform horizontal wind of ``speed`` (m/s) blowing toward azimuth ``toward`` (rad).
+    Concrete numbers are combined in NumPy (no JAX dispatch), traced ones in JAX."""
+    traced = any(isinstance(x, jax.core.Tracer) for x in (speed, toward))
+    xp = jnp if traced else np
+    return Wind(velocity=xp.stack([speed * xp.cos(toward), speed * xp.sin(toward), 0.0 * speed]))
 
 
 class ReleaseState(eqx.Module):
@@ -210,7 +217,7 @@ class Throw(eqx.Module):
             check_range(f"throw.{name}", getattr(self, name), **limits)
         for _, fields, broken, message in _JOINT_RULES:
             values = [concrete(getattr(self, f)) for f in fields]
-            if all(v is not None for v in values) and bool(broken(*values)):
+            if all(v is not None for v in values) and bool(broken(np, *values)):
                 raise DesignError(message(*values))
 
     @classmethod

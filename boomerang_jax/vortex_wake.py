@@ -70,7 +70,7 @@ class VortexWake(eqx.Module):
     ``core_chords``, and the smoothing ``gamma_eps`` (m/s) of ``1 / V_n`` in
     Kutta-Joukowski. Below about 96 samples a revolution the lay-over moment is not
     converged and, in flight, rough enough in the state to exhaust the solver's steps
-    (README, Induced flow, The blades' own wake in flight)."""
+    (docs/induced-flow.md, The blades' own wake in flight)."""
 
     n_azimuth: int = eqx.field(static=True, default=96)
     revolutions: int = eqx.field(static=True, default=1)

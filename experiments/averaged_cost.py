@@ -4,7 +4,7 @@ The averaged model's default (12 blade elements, rtol 1e-6) is far more resolved
 its difference from the time-accurate model (metres on the paper's throw): this study
 prices the two knobs that would make it cheaper, blade elements per blade and the
 solver tolerance, against the time-accurate batch timed in the same run (the
-time-accurate / averaged target is 20x: README, Speed). For each setting: steps, the
+time-accurate / averaged target is 20x: docs/speed.md). For each setting: steps, the
 batched and single-flight cost, and the landing point's distance from the averaged
 model's own converged flight (6 elements a blade, rtol 1e-11), beside the
 time-accurate default's distance from its own converged flight.

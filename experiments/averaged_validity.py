@@ -37,7 +37,8 @@ found, pooled over the four real cases and per design.
 Writes ``averaged_validity.json`` (every number per case and spin, the thresholds and
 their misclassification counts) and ``averaged_validity.png`` (discrepancy against each
 indicator, log axes, tolerance and threshold lines) to
-``experiments/out/averaged_validity/`` (README: its run time and results).
+``experiments/out/averaged_validity/`` (docs/experiments.md: its run time;
+docs/simulator.md: its results).
 
 Run from the repository root::
 

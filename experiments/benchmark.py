@@ -60,7 +60,7 @@ def interleaved_medians(functions, rounds, block=5):
     timed in blocks taken in turn: per round, each function is called once untimed and
     then ``block`` times timed back to back (the block's median); the result is the
     median over ``rounds`` rounds. The shared machine's speed drifts over minutes
-    (README, Speed), and taking the blocks in turn lets the drift touch all functions
+    (docs/speed.md), and taking the blocks in turn lets the drift touch all functions
     alike, so ratios of these medians compare like with like; the calls within a block
     run warm, back to back (in strict alternation, one call each in turn, each call
     would evict the other's working set). Python's garbage collector is off while
@@ -151,10 +151,11 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
 
 
 def sport_throw():
-    """The sport boomerang's 73 deg throw (README, Monte-Carlo on the new mechanisms),
-    with its model: averaged, Pitt-Peters inflow and the section pitching moment. Under
-    the realistic scatter a few percent of its throws are caught, so two presets' catch
-    probabilities can be compared (the V's throws catch nothing: 0 against 0)."""
+    """The sport boomerang's 73 deg throw (docs/induced-flow.md, Monte-Carlo on the new
+    mechanisms), with its model: averaged, Pitt-Peters inflow and the section pitching
+    moment. Under the realistic scatter a few percent of its throws are caught, so two
+    presets' catch probabilities can be compared (the V's throws catch nothing: 0
+    against 0)."""
     from boomerang_jax.throw import horizontal_wind
     from boomerang_jax.units import MPH
 

@@ -22,7 +22,7 @@ the nominal throw (25 m/s, 73 deg) with the true, the wrong and the fitted desig
 
 Writes ``calibration.json`` and ``calibration.png`` (A: track and the averaged flight
 before and after the fit, plan and side views, and the residual after the fit) and
-prints the numbers (README, Calibrate to your flights).
+prints the numbers (docs/calibration.md).
 
 Run from the repository root (several minutes here)::
 

@@ -8,7 +8,7 @@ first 4 s as a 60 Hz tracker with 3 cm noise sees it (seed 7); C_l0 and the angl
 attack fitted from C_l0 0.50 and 1 deg, once with the heights and once without them (a
 ground track). Reported: the values, standard errors, their correlation, the weighted
 Jacobian's singular values and the identifiability flags. Writes ``ground_track.json``
-and prints a Markdown table (README, Calibrate to your flights).
+and prints a Markdown table (docs/calibration.md).
 
 Run from the repository root (about 1.5 minutes here)::
 

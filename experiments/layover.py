@@ -30,7 +30,7 @@ only, its default lattice settings).
 For each: out distance, apex, flight time, landing distance from the thrower, whether
 a return leg exists, closest approach on it, final inclination; the figure
 ``layover.png`` has the ground tracks and the inclination over time. Writes
-``layover.json`` and prints the table as Markdown (README, Induced flow).
+``layover.json`` and prints the table as Markdown (docs/induced-flow.md).
 
 Run from the repository root::
 

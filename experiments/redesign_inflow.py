@@ -4,7 +4,7 @@ Study 1 (`boomerang_jax.studies.redesign`, `boomerang optimize`) redesigns the p
 V-boomerang (thickness, camber, chord) and its 60 mph throw for a 10-15 m flight path
 that returns to the hand, on the paper's BET without inflow, where returns exist only
 at 42-45 deg inclination. Here the same pipeline runs on the mechanisms that lay a disk
-over (`boomerang_jax.inflow`, README Induced flow):
+over (`boomerang_jax.inflow`, docs/induced-flow.md):
 
 - the V with its 2D section set (Eqn 74: the inflow supplies the induced effect that
   the 3D-fitted Eqn 75 contains);
@@ -19,7 +19,7 @@ there (`REFINE_ITERATIONS`, two augmented-Lagrangian rounds). The optimum is flo
 both models (and in the time-accurate model with ``stall`` where the design gives a
 ``cl_max``; the V's Eqn 74 set does not). Writes ``redesign_inflow.json`` (the optimum's
 numbers, every stage's result and the flights) and ``redesign_inflow.png`` (ground
-tracks and heights) and prints the table (README, Induced flow).
+tracks and heights) and prints the table (docs/induced-flow.md).
 
 Run from the repository root (about 10 min here)::
 

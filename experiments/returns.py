@@ -31,7 +31,7 @@ distance from the thrower, m, `boomerang_jax.Trajectory.closest_approach`) and w
 the throws that come back within 5 m, those that do so between 3 and 4 s, and those
 with an apex under 8 m (the fidelity issue's "realistic return" criteria). Writes
 ``returns.json`` and ``returns.png`` (closest approach against inclination, one panel
-per row) and prints the summary as Markdown (README, Induced flow).
+per row) and prints the summary as Markdown (docs/induced-flow.md).
 
 Run from the repository root::
 

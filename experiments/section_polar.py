@@ -28,7 +28,7 @@ edgewise, alpha = 0): for the blade elements ``d.elements(16)`` turned about z t
 The recommended set is t = 0.12 at the grid Re nearest to ``Re_lift``.
 
 NeuralFoil's ``analysis_confidence`` at these Reynolds numbers is low (the values are
-in the README, Induced flow, and in the JSON, with each fit's range and RMS residual).
+in docs/induced-flow.md, Section data, and in the JSON, with each fit's range and RMS residual).
 Treat the numbers as a model's estimate for a laminar-separation-dominated regime, not
 as measured data: the low-Re polars are irregular, and the drag bucket is not centred
 on alpha = 0, so ``cd0 + k alpha^2`` fits it loosely.

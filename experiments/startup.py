@@ -27,8 +27,8 @@ run per command checks that the listening costs nothing. Reported per command: t
 times, the cache entries the cold run wrote and the warm runs wrote (none, if every
 program came from the cache), and whether the warm and the cache-off output equal the
 cold output (the JSON without its timing fields, ``seconds`` and
-``throws_per_second``). Writes ``startup.json`` and prints a Markdown table (README,
-Speed, Fast starts).
+``throws_per_second``). Writes ``startup.json`` and prints a Markdown table (docs/speed.md,
+Fast starts).
 
 Run from the repository root (about 7 minutes here)::
 

@@ -24,6 +24,7 @@ from matplotlib.patches import Circle, FancyArrowPatch  # noqa: E402
 from boomerang_jax.objectives import circle_fit  # noqa: E402
 from boomerang_jax.plotting import (  # noqa: E402
     experiment_output_dir,
+    paper_vs_ours,
     save_figure,
     subplots,
     write_json,
@@ -73,6 +74,9 @@ def zero_contour_record(zero, x, y, vn, chi, number):
         },
         "paper_diameter_over_R": 1.0 / chi,
         "paper_centre_over_R": [0.0, -0.5 / chi],
+        # The paper's circle against the fitted one, to half the grid spacing.
+        "diameter_vs_paper": paper_vs_ours(1.0 / chi, 2 * radius, 1.0 / N_GRID, "R"),
+        "centre_y_vs_paper": paper_vs_ours(-0.5 / chi, centre[1], 1.0 / N_GRID, "R"),
         "diameter_relative_error": 2 * radius * chi - 1.0,
         "reversed_flow_area_fraction": reversed_flow.sum() / inside.sum(),
         "reversed_flow_area_fraction_circle": (

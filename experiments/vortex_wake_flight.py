@@ -19,8 +19,8 @@ pitching moment:
    the wall time (with the compile); and the same throw with Pitt-Peters inflow (its
    cost beside).
 
-Writes ``vortex_wake_flight.json`` and prints the tables as Markdown (README, Induced
-flow, The blades' own wake in flight).
+Writes ``vortex_wake_flight.json`` and prints the tables as Markdown (docs/induced-flow.md,
+The blades' own wake in flight).
 
 Run from the repository root (about 9 minutes here)::
 

@@ -19,7 +19,7 @@ Reported: the fitted numbers with their standard errors, the RMS miss before (ka
 along ``kappa`` over `PROFILE` (C_m0 the design's), to show whether the fit's minimum
 is the only one. Writes
 ``wake_calibration.json`` and ``wake_calibration.png`` (the track and both fits) and
-prints the table as Markdown (README, Induced flow).
+prints the table as Markdown (docs/induced-flow.md).
 
 Run from the repository root (about 3 minutes here)::
 

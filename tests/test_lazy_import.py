@@ -1,4 +1,4 @@
-"""The package's lazy public names (PEP 562) and the light choice lists (README, Speed,
+"""The package's lazy public names (PEP 562) and the light choice lists (docs/speed.md,
 Fast starts)."""
 
 import subprocess

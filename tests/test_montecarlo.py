@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import boomerang_jax as bj
+from boomerang_jax import cpu_devices, studies
 from boomerang_jax import montecarlo as mc
-from boomerang_jax import studies
 from boomerang_jax.options import SimulationOptions
 from boomerang_jax.throw import THROW_RANGES, Throw, throw_violations
 from boomerang_jax.trajectory import simulate
@@ -114,21 +114,23 @@ def test_bad_scatter_is_rejected(setup):
         mc.ThrowScatter(chi=mc.Fixed(1.0), spin=mc.Fixed(80.0))
 
 
-def _montecarlo_cli(out, devices: int) -> dict:
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+def _montecarlo_cli(out, devices: int) -> subprocess.Popen:
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
+    env[cpu_devices.ENVIRONMENT] = str(devices)  # the CPU devices the command asks for
     command = [
         sys.executable, "-m", "boomerang_jax.cli", "montecarlo", "--n", "10", "--chunk", "4",
         "--seed", "7", "--out", str(out), "--json", "--quiet", "--sensitivity-samples", "0",
     ]  # fmt: skip
-    done = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
-    return json.loads(done.stdout)
+    return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True)
 
 
 @pytest.mark.slow
 def test_sharded_over_two_devices_equals_one(tmp_path):
-    """The batch sharded over 2 (forced host) devices gives the single-device numbers."""
-    one = _montecarlo_cli(tmp_path / "one", 1)
-    two = _montecarlo_cli(tmp_path / "two", 2)
+    """The batch sharded over 2 CPU devices gives the single-device numbers (the two
+    commands run side by side)."""
+    runs = [_montecarlo_cli(tmp_path / name, d) for name, d in (("one", 1), ("two", 2))]
+    one, two = (json.loads(run.communicate()[0]) for run in runs)
+    assert [run.returncode for run in runs] == [0, 0]
     assert one["devices"] == 1 and two["devices"] == 2
     for key in ("n", "seed", "model", "catch_radius_m", "catch_probability", "failed_solves"):
         assert one[key] == two[key]
@@ -260,7 +262,7 @@ def test_fidelity_presets_options():
 @pytest.mark.slow
 def test_fast_fidelity_agrees_with_exact(setup):
     """The fast preset on 200 throws of the V's hand throw (averaged model): every catch
-    error within 5 cm + 1% of the exact preset's (README, Monte-Carlo: the preset's
+    error within 5 cm + 1% of the exact preset's (docs/montecarlo.md: the preset's
     measured differences), and the exact preset bitwise the options' own run."""
     design, throw, scatter = setup
     key, n = jax.random.key(11), 200

@@ -129,3 +129,74 @@ def test_descriptions_tell_equal_from_different():
     assert d(np.sin) != d(np.cos)
     with pytest.raises(sp.Unstorable):
         d(object())
+
+
+def test_prefetch_loads_in_the_background_what_the_call_then_runs(store, monkeypatch):
+    m, x = Scaled(jnp.array(1.5), 3), jnp.linspace(0.0, 2.0, 5)
+    shape = jax.ShapeDtypeStruct(x.shape, x.dtype)
+    assert not sp.prefetch(_polynomial, m, shape, 0.25)  # not stored yet: nothing to load
+    first = _polynomial(m, x, 0.25)
+    sp.clear()
+    traces.clear()
+    loads = []
+    load = sp._load
+    monkeypatch.setattr(sp, "_load", lambda key: loads.append(key) or load(key))
+    assert sp.prefetch(_polynomial, m, shape, 0.25)
+    assert not sp.prefetch(_polynomial, m, shape, 0.25)  # loading already
+    again = _polynomial(m, x, 0.25)
+    assert traces == [] and len(loads) == 1  # loaded once, by the prefetch, not traced
+    for a, b in zip(jax.tree.leaves(first), jax.tree.leaves(again), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not sp.prefetch(_polynomial, m, shape, 0.25)  # in memory already
+    sp.disable()
+    assert not sp.prefetch(_polynomial, m, shape, 0.25)  # the store off
+
+
+# Two CPU devices (a fresh process): a batch sharded over a mesh is stored with its
+# shardings, computes what filter_jit computes, splits its output over both devices and
+# is read back untraced; the same batch on one device is another program.
+SHARDED = r"""
+import json, sys
+import jax
+jax.config.update("jax_num_cpu_devices", 2)
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from boomerang_jax import stored_programs as sp
+traces = []
+@sp.stored
+def scaled(weight, x):
+    traces.append(1)
+    return {"y": weight * jnp.sin(x)}
+folder = sp.enable(sys.argv[1])
+mesh = Mesh(np.array(jax.devices()), ("batch",))
+x = jax.device_put(np.linspace(0.0, 3.0, 8), NamedSharding(mesh, PartitionSpec("batch")))
+first = scaled(jnp.asarray(2.0), x)
+plain = scaled.jitted(jnp.asarray(2.0), x)
+sp.clear()
+traces.clear()
+again = scaled(jnp.asarray(3.0), x)
+one = scaled(jnp.asarray(2.0), np.linspace(0.0, 3.0, 8))
+print(json.dumps({
+    "equal": bool(np.array_equal(first["y"], plain["y"])),
+    "devices": len(first["y"].sharding.device_set),
+    "again": np.asarray(again["y"]).tolist(),
+    "traces_again": len(traces),
+    "one_device_equal": bool(np.array_equal(one["y"], first["y"])),
+    "files": len(list(folder.iterdir())),
+}))
+"""
+
+
+def test_inputs_sharded_over_a_mesh_are_stored_with_their_shardings(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", SHARDED, str(tmp_path / "programs")],
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    out = json.loads(run.stdout)
+    assert out["equal"] and out["devices"] == 2
+    np.testing.assert_allclose(out["again"], 3.0 * np.sin(np.linspace(0.0, 3.0, 8)), rtol=1e-6)
+    assert out["traces_again"] == 1  # the one-device call only: the sharded one was read back
+    assert out["one_device_equal"] and out["files"] == 2

@@ -15,8 +15,8 @@ approximation needs spin much faster than the precession.
 Its validity domain was measured against the time-accurate model
 (`python experiments/averaged_validity.py`: two designs, two throws, 16 spins each):
 `AVERAGING_MIN_CHI` and `AVERAGING_MAX_TURN` are the best single thresholds for an
-averaged landing point within 20% of the flight's size of the time-accurate one (README,
-Simulator, has the misclassification counts).
+averaged landing point within 20% of the flight's size of the time-accurate one
+(docs/simulator.md has the misclassification counts).
 """
 
 from typing import Any
@@ -304,7 +304,7 @@ def averaging_indicators(solution, throw, radius):
 class SpinAveraged(AbstractFlightModel):
     """The spin-averaged model (module docstring); ``min_spin`` (rad/s) ends the flight.
     Its defaults: diffrax's stage loop and checkpointed adjoint, chosen for its few
-    steps and large vector field (README, Speed).
+    steps and large vector field (docs/speed.md).
 
     Physics switches, off by default: ``inflow`` (quasi-steady kinds only, frozen over
     the revolution: `inflow_coupled_loads`) and ``pitching_moment``, both with exact

@@ -74,7 +74,7 @@ class BladeLoadData(eqx.Module):
 class TimeAccurate(AbstractFlightModel):
     """The time-accurate BET-6DOF model (module docstring). Its defaults: written-out
     Runge-Kutta stages and the replay adjoint (`boomerang_jax.adjoint`), both chosen for
-    its small vector field and thousands of steps (README, Speed); a save grid that
+    its small vector field and thousands of steps (docs/speed.md); a save grid that
     resolves the spin's wobble.
 
     Physics switches, all off by default (the paper's linear BET): ``inflow``, the
