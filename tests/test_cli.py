@@ -202,3 +202,36 @@ def test_draw_writes_the_cutting_template(tmp_path, capsys):
     assert "scale bar must measure 100 mm" in capsys.readouterr().out
     assert main(["draw", "sport_twoarm", "--formats", "pdf"]) == 2
     assert "unknown template format 'pdf'" in capsys.readouterr().err
+
+
+def _boomerang(*argv, cwd):
+    """The installed ``boomerang`` command (``python -m boomerang_jax.cli`` where the
+    console script is not on the path) in a fresh process, its output through pipes."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    script = shutil.which("boomerang", path=os.path.dirname(sys.executable))
+    command = [script] if script else [sys.executable, "-m", "boomerang_jax.cli"]
+    env = {**os.environ, "BOOMERANG_JAX_CACHE": "off"}
+    return subprocess.run([*command, *argv], cwd=cwd, env=env, capture_output=True,
+                          text=True, check=False)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_the_command_in_a_fresh_process_prints_everything_and_exits_with_its_status(tmp_path):
+    """The process ends at once after its work (`cli.entry`): what it printed to the
+    pipes is all there, its files are whole, and the exit status is the command's."""
+    theory = _boomerang("theory", "--json", cwd=tmp_path)
+    assert theory.returncode == 0, theory.stderr
+    assert set(REQUIRED) <= set(json.loads(theory.stdout))
+    bad = _boomerang("theory", "--chi", "0", cwd=tmp_path)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.strip() == "boomerang theory: error: chi = 0 is outside (0, 20)"
+    made = _boomerang("new-design", "mine", cwd=tmp_path)
+    assert made.returncode == 0 and "written: mine.toml" in made.stdout
+    drawn = _boomerang("draw", str(tmp_path / "mine.toml"), "--formats", "svg", cwd=tmp_path)
+    assert drawn.returncode == 0, drawn.stderr
+    svg = (tmp_path / "out" / "draw" / "mine.svg").read_text()
+    assert svg.rstrip().endswith("</svg>")
