@@ -1160,10 +1160,14 @@ def entry() -> None:
     """The ``boomerang`` command: `main`, then the process ends at once with its exit
     status, the output flushed. Python's own shutdown (freeing every module and JAX's
     compiled programs one by one) would add a few tenths of a second to every command
-    and write nothing: each output file is complete and closed when `main` returns."""
+    and write nothing: each output file is complete and closed when `main` returns.
+    Under a profiler or tracer (cProfile, coverage), which write their results at
+    shutdown, the process exits the usual way."""
     import os
 
     code = main()
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

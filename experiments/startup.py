@@ -22,8 +22,10 @@ A run is ``python -c`` of a few lines that import `boomerang_jax.cli`, listen to
 command's arguments (what ``boomerang ...`` runs), so each run also says where its time
 went: importing the package, tracing (Python building the programs), lowering to
 StableHLO, XLA compiling (or, warm, reading the cache) and the rest (running the
-programs and the command's own Python). One plain ``python -m boomerang_jax.cli`` warm
-run per command checks that the listening costs nothing. Reported per command: the wall
+programs and the command's own Python). Plain ``python -m boomerang_jax.cli`` warm runs
+(as many as the instrumented ones) time the command as a user runs it: the
+instrumented runs end through Python's shutdown, which the command itself skips
+(`cli.entry`), so they are the slower by its cost. Reported per command: the wall
 times, the cache entries the cold run wrote and the warm runs wrote (none, if every
 program came from the cache), and whether the warm and the cache-off output equal the
 cold output (the JSON without its timing fields, ``seconds`` and
@@ -141,19 +143,19 @@ def measure(name: str, argv: list, repeats: int) -> dict:
         cold = _run(argv, str(folder), tmp)
         written = _entries(folder)
         warm = [_run(argv, str(folder), tmp) for _ in range(repeats)]
-        plain = _run(argv, str(folder), tmp, plain=True)
+        plain = [_run(argv, str(folder), tmp, plain=True) for _ in range(repeats)]
         new = _entries(folder) - written
         _run(argv, str(folder), tmp, traced=True)  # compiles the plain programs once
         traced = [_run(argv, str(folder), tmp, traced=True) for _ in range(repeats)]
         off = _run(argv, "off", tmp)
-    same = all(w["output"] == cold["output"] for w in warm + [plain])
+    same = all(w["output"] == cold["output"] for w in warm + plain)
     same_traced = all(t["output"] == cold["output"] for t in traced)
     summary = {
         "argv": argv,
         "cold_s": cold["wall_s"],
         "warm_s": statistics.median(w["wall_s"] for w in warm),
         "warm_runs_s": [w["wall_s"] for w in warm],
-        "plain_warm_s": plain["wall_s"],
+        "plain_warm_s": statistics.median(p["wall_s"] for p in plain),
         "warm_traced_s": statistics.median(t["wall_s"] for t in traced),
         "off_s": off["wall_s"],
         "entries_written_cold": written,
@@ -173,15 +175,16 @@ PARTS = ("import_s", "trace_s", "lower_s", "compile_s", "rest_s")
 
 def table(results: dict) -> str:
     head = (
-        "| command | cold (s) | warm (s) | warm, traced (s) | cache off (s) "
+        "| command | cold (s) | warm (s) | warm, as run (s) | warm, traced (s) | cache off (s) "
         "| entries written cold / warm | warm output = cold "
         "| warm: import / trace / lower / compile or read / rest (s) |"
     )
-    rows = [head, "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [head, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, r in results.items():
         parts = " / ".join(f"{r['warm_breakdown'][k]:.2f}" for k in PARTS)
         rows.append(
             f"| `boomerang {name}` | {r['cold_s']:.1f} | {r['warm_s']:.1f} "
+            f"| {r['plain_warm_s']:.1f} "
             f"| {r['warm_traced_s']:.1f} | {r['off_s']:.1f} "
             f"| {r['entries_written_cold']} / {r['entries_written_warm']} "
             f"| {'yes' if r['warm_output_equals_cold'] else 'NO'}"
