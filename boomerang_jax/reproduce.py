@@ -100,17 +100,21 @@ def run_one(reproduction: Reproduction, experiments: Path, out: Path) -> dict:
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     seconds = time.perf_counter() - start
     data_path = folder / f"{reproduction.name}.json"
-    data = json.loads(data_path.read_text()) if done.returncode == 0 else None
+    ran = done.returncode == 0 and data_path.is_file()
+    data = json.loads(data_path.read_text()) if ran else None
+    returncode, output = done.returncode, _tail(done.stdout if ran else done.stderr)
+    if returncode == 0 and not ran:  # a script that ends well must leave its numbers
+        returncode, output = 1, f"exited 0 but wrote no {data_path}"
     return {
         "name": reproduction.name,
         "title": reproduction.title,
         "command": f"python experiments/{reproduction.name}.py --out {folder}",
-        "returncode": done.returncode,
+        "returncode": returncode,
         "seconds": seconds,
         "figures": sorted(p.name for p in folder.glob("*.png")) if folder.is_dir() else [],
         "json": data_path.name if data is not None else None,
         "records": [{"quantity": q, **r} for q, r in paper_records(data)] if data else [],
-        "output": _tail(done.stdout if done.returncode == 0 else done.stderr),
+        "output": output,
     }
 
 

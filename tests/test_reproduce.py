@@ -41,7 +41,7 @@ def _page(path: Path) -> _Page:
 
 
 # A stand-in for a reproduction script: writes a figure and a JSON file holding two
-# records (one agreeing, one not), or fails as told.
+# records (one agreeing, one not), or fails as told (one exits 1, one writes nothing).
 FAKE = """
 import json, sys
 from pathlib import Path
@@ -49,6 +49,8 @@ out = Path(sys.argv[sys.argv.index("--out") + 1])
 out.mkdir(parents=True)
 if "{name}" == "trim_stability":
     sys.exit("trim_stability: broke on purpose")
+if "{name}" == "cyclic_loads":
+    sys.exit(0)  # ends well but leaves no numbers: a failure too
 (out / "{name}.png").write_bytes(b"\\x89PNG fake")
 records = {{"a": {{"paper": 1.0, "ours": 1.0, "unit": "m", "tolerance": 0.1, "agrees": True}},
             "b": [{{"paper": 2.0, "ours": 2.5, "unit": "", "tolerance": 0.1, "agrees": False,
@@ -74,19 +76,21 @@ def test_the_index_shows_each_figure_beside_its_records_and_a_failure(
     argv = ["reproduce", "--out", str(out), "--experiments", str(fake_experiments), "--quiet"]
     assert main([*argv, "--skip", "layover"]) == 1  # one script failed
     captured = capsys.readouterr()
-    assert "failed: trim_stability" in captured.err
+    assert "failed: cyclic_loads, trim_stability" in captured.err
     summary = json.loads((out / "reproduce.json").read_text())
     results = {r["name"]: r for r in summary["reproductions"]}
     assert list(results) == [n for n in reproduce.NAMES if n != "layover"]
     assert results["trim_stability"]["returncode"] == 1
+    assert results["cyclic_loads"]["returncode"] == 1
+    assert "wrote no" in results["cyclic_loads"]["output"]
     assert "broke on purpose" in results["trim_stability"]["output"]
     ran = results["vn_contours"]
     assert ran["returncode"] == 0 and ran["figures"] == ["vn_contours.png"]
     assert [(r["quantity"], r["agrees"]) for r in ran["records"]] == [("a", True), ("b / 0", False)]
     page = _page(out / "index.html")
     assert page.links and all((out / link).is_file() for link in page.links), page.links
-    assert sum(link.endswith(".png") for link in page.links) == 4  # the four that ran
-    assert page.rows.count("agree") == 4 and page.rows.count("differ") == 4
+    assert sum(link.endswith(".png") for link in page.links) == 3  # the three that ran
+    assert page.rows.count("agree") == 3 and page.rows.count("differ") == 3
     assert "the paper rounds" in (out / "index.html").read_text()
 
 
