@@ -626,8 +626,8 @@ def _reproduce(args) -> int:
     summary = reproduce.run(out, chosen, experiments, progress=not args.quiet)
     failed = [r["name"] for r in summary["reproductions"] if r["returncode"] != 0]
     for r in summary["reproductions"]:
-        agree = sum(bool(x["agrees"]) for x in r["records"])
-        numbers = f"{agree} of {len(r['records'])} paper numbers agree" if r["records"] else ""
+        agree, total = reproduce.agreement(r)
+        numbers = f"{agree} of {total} paper numbers agree" if total else ""
         state = "ran" if r["returncode"] == 0 else "FAILED"
         print(f"{r['name']:<16} {state:<7} {r['seconds']:7.1f} s  {numbers}")
     print(f"written: {out / 'index.html'}, {out / 'reproduce.json'}")

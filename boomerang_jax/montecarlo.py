@@ -407,8 +407,7 @@ def run(
     n_chunks = -(-m // size)
     for c in range(n_chunks):
         index = permutation[c * size : (c + 1) * size]
-        index = np.concatenate([index, np.repeat(index[-1:], size - index.shape[0])])
-        numbers = _on_devices({k: v[index] for k, v in samples.items()})
+        numbers = _on_devices({k: v[index] for k, v in samples.items()}, size)
         chunks.append(jax.tree_util.tree_map(np.asarray, _fly(design, base, numbers, options)))
         if progress:
             done = int(30 * (c + 1) / n_chunks)
@@ -445,18 +444,14 @@ def _batch_sharding() -> NamedSharding:
     return NamedSharding(Mesh(np.array(jax.devices()), ("batch",)), PartitionSpec("batch"))
 
 
-def _on_devices(numbers: dict) -> dict:
-    """Batch arrays (first axis a multiple of the device count) sharded along that axis
-    over every device (one device: placed on it)."""
-    sharding = _batch_sharding()
-    return {k: jax.device_put(v, sharding) for k, v in numbers.items()}
-
-
-def _padded(numbers: dict, size: int) -> dict:
-    """The batch arrays padded to ``size`` rows by repeating the last row."""
+def _on_devices(numbers: dict, size: int) -> dict:
+    """Batch arrays padded to ``size`` rows (a multiple of the device count) by
+    repeating the last row, and sharded along that axis over every device (one device:
+    placed on it)."""
     n = len(next(iter(numbers.values())))
     index = np.arange(size).clip(max=n - 1)
-    return {k: np.asarray(v)[index] for k, v in numbers.items()}
+    sharding = _batch_sharding()
+    return {k: jax.device_put(np.asarray(v)[index], sharding) for k, v in numbers.items()}
 
 
 def _expected_flight_time(design, base, samples, options, size, progress):
@@ -477,8 +472,7 @@ def _expected_flight_time(design, base, samples, options, size, progress):
     n = len(next(iter(samples.values())))
     out = []
     for c in range(-(-n // size)):
-        index = np.arange(c * size, (c + 1) * size).clip(max=n - 1)
-        part = _on_devices({k: v[index] for k, v in samples.items()})
+        part = _on_devices({k: v[c * size : (c + 1) * size] for k, v in samples.items()}, size)
         out.append(np.asarray(_fly(design, base, part, pilot)["flight_time"]))
     return np.concatenate(out)[:n]
 
@@ -570,7 +564,7 @@ def sensitivities(design, base, scatter, samples: dict, options=None):
     n = int(keep.sum())
     if n == 0:
         raise DesignError("sensitivities: none of the samples is a valid throw")
-    numbers = _on_devices(_padded(samples, _padded_size(n)))
+    numbers = _on_devices(samples, _padded_size(n))
     grads = _catch_error_gradients(design, base, numbers, options)
     spreads = scatter.spreads()
     rows = []

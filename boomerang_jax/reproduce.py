@@ -91,6 +91,11 @@ def paper_records(data, path=()) -> list[tuple[str, dict]]:
     return []
 
 
+def agreement(result: dict) -> tuple[int, int]:
+    """How many of a run's `paper_vs_ours` records agree, and how many there are."""
+    return sum(bool(x["agrees"]) for x in result["records"]), len(result["records"])
+
+
 def run_one(reproduction: Reproduction, experiments: Path, out: Path) -> dict:
     """Run one script into ``out / name``; its outcome (JSON-ready): exit status, seconds,
     the figures and JSON file it wrote, its records, and the end of its output."""
@@ -179,9 +184,9 @@ def index_html(summary: dict) -> str:
     section per reproduction, its figures beside the paper's numbers and ours."""
     rows, sections = [], []
     for r in summary["reproductions"]:
-        agree = sum(bool(x["agrees"]) for x in r["records"])
+        agree, total = agreement(r)
         status = "ran" if r["returncode"] == 0 else f"failed (exit {r['returncode']})"
-        counts = f"{agree} of {len(r['records'])}" if r["records"] else "no paper numbers"
+        counts = f"{agree} of {total}" if total else "no paper numbers"
         rows.append(
             f'<tr><td><a href="#{r["name"]}">{html.escape(r["title"])}</a></td>'
             f"<td>{status}</td><td class=num>{r['seconds']:.1f}</td><td>{counts}</td></tr>"
