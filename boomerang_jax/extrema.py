@@ -21,6 +21,11 @@ with ``g = df/ds``, and the value ``f(p(s*))`` the exact derivative of the extre
 (``g = 0`` there, so the position's derivative drops out: the envelope theorem). At a
 node (the release, or the end, whose time and state are the event's, differentiable),
 the value and time are the node's.
+
+Cost. The node buffers are as long as the solver's step limit (``max_steps``), far more
+than a flight's accepted steps; the best node is searched block by block over the
+flight's own nodes only (`fold_nodes`), so the work is that of the flight, not of the
+buffer (a batch of flights under ``vmap`` runs as many blocks as its longest flight).
 """
 
 from typing import NamedTuple
@@ -30,6 +35,7 @@ import jax.numpy as jnp
 
 SCAN_POINTS = 9  # per interval, before Newton
 NEWTON_STEPS = 3
+BLOCK = 64  # nodes per block of the best-node search
 
 
 class Measure(NamedTuple):
@@ -93,23 +99,77 @@ def _refine(measure: Measure, c, sign):
     return jnp.where(better, s, best)
 
 
-def node_extremum(measure: Measure, times, position, velocity, mask, maximise: bool) -> Extremum:
-    """The largest (``maximise``) or smallest ``measure`` over the nodes where ``mask``
-    holds and the interpolant between neighbouring such nodes.
+def fold_nodes(partial, combine, init, arrays, start, stop, block: int = BLOCK, overlap=0):
+    """``init`` combined with ``partial(index, mask, *pieces)`` of each block of the
+    nodes ``start <= index < stop`` (``arrays``: node arrays, first axis the node),
+    block by block in a ``while_loop``: the work is the range's, not the arrays'.
+
+    ``pieces`` are the arrays' rows ``index`` (a block of ``block`` consecutive
+    nodes; ``mask`` marks those in the range). Successive blocks share ``overlap``
+    nodes (1: every pair of neighbours lies in some block), and the last block is
+    shifted back to end inside the arrays, so a node may be seen twice: ``combine``
+    must be idempotent (a minimum, a maximum, a best index). Not differentiable: give
+    it values under ``stop_gradient``; an empty range gives ``init``."""
+    n = arrays[0].shape[0]
+    size = min(block, n)
+
+    def body(carry):
+        lo, acc = carry
+        first = jnp.clip(lo, 0, n - size)
+        index = first + jnp.arange(size)
+        pieces = [jax.lax.dynamic_slice_in_dim(a, first, size) for a in arrays]
+        mask = (index >= start) & (index < stop)
+        return lo + size - overlap, combine(acc, partial(index, mask, *pieces))
+
+    return jax.lax.while_loop(lambda carry: carry[0] < stop, body, (start, init))[1]
+
+
+def best_node(measure: Measure, position, start, stop, maximise: bool):
+    """The index of the node in ``start <= index < stop`` with the largest
+    (``maximise``) or smallest ``measure`` (the first such; ``start`` clipped to 0 for
+    an empty range)."""
+    sign = 1.0 if maximise else -1.0
+
+    def partial(index, mask, p):
+        values = jax.vmap(lambda x: _derivatives(measure, (x, 0.0, 0.0, 0.0), 0.0)[0])(p)
+        values = jnp.where(mask, sign * values, -jnp.inf)
+        j = jnp.argmax(values)
+        return values[j], index[j]
+
+    def combine(a, b):
+        take = (b[0] > a[0]) | ((b[0] == a[0]) & (b[1] < a[1]))
+        return jnp.where(take, b[0], a[0]), jnp.where(take, b[1], a[1])
+
+    # Reverse mode cannot enter a while_loop: nothing in it is differentiated.
+    measure = measure._replace(
+        weights=jax.lax.stop_gradient(measure.weights),
+        centre=jax.lax.stop_gradient(measure.centre),
+    )
+    start = jnp.maximum(jnp.asarray(start), 0)
+    init = (jnp.asarray(-jnp.inf, dtype=position.dtype), start)
+    return fold_nodes(partial, combine, init, (jax.lax.stop_gradient(position),), start, stop)[1]
+
+
+def node_extremum(
+    measure: Measure, times, position, velocity, start, stop, maximise: bool
+) -> Extremum:
+    """The largest (``maximise``) or smallest ``measure`` over the nodes
+    ``start <= index < stop`` and the interpolant between neighbouring such nodes.
 
     ``times`` (n,) in s, ``position`` (n, 3) in m and ``velocity`` (n, 3) in m/s are the
-    nodes, earth frame (entries after the flight may be ``inf``: they must be masked
-    out). The value is in the measure's units (m for `height`, m^2 for
-    `squared_distance`), the time in s. With no node in ``mask`` the result is node 0's.
+    nodes, earth frame (entries outside the range, e.g. ``inf`` after the flight, are
+    never read into the result). ``start`` and ``stop`` are integers (traced or not). The
+    value is in the measure's units (m for `height`, m^2 for `squared_distance`), the
+    time in s. With an empty range the result is node ``max(start, 0)``'s (clipped into
+    the arrays).
     """
     sign = 1.0 if maximise else -1.0
     n = times.shape[0]
-    safe = jnp.where(mask[:, None], position, position[:1])
-    node_values = jax.vmap(lambda p: _derivatives(measure, (p, 0.0, 0.0, 0.0), 0.0)[0])(safe)
-    k = jnp.argmax(jnp.where(mask, sign * node_values, -jnp.inf))
-    # The intervals beside node k that lie inside the mask; the others collapse onto k.
+    k = jnp.clip(best_node(measure, position, start, stop, maximise), 0, n - 1)
+    # The intervals beside node k that lie inside the range; the others collapse onto k.
+    inside = lambda i: (i >= start) & (i < stop)  # noqa: E731
     lo, hi = jnp.maximum(k - 1, 0), jnp.minimum(k + 1, n - 1)
-    idx = jnp.stack([jnp.where(mask[lo], lo, k), k, jnp.where(mask[hi], hi, k)])
+    idx = jnp.stack([jnp.where(inside(lo), lo, k), k, jnp.where(inside(hi), hi, k)])
     t, p, v = times[idx], position[idx], velocity[idx]
 
     def interval(j):

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
-from jaxtyping import Array, Float, PyTree
+from jaxtyping import Array, Float, Int, PyTree
 
 from .adjoint import ReplayAdjoint
 from .events import SummedBisection
@@ -104,8 +104,9 @@ class Solution(eqx.Module):
     """Raw solver output: states on the save grid (``inf`` after the flight ends), the
     states over the first revolutions (for the launch curvature), the CG position and
     velocity at release and at the end of every accepted step (the solution's own nodes:
-    ``inf`` after the last, which is the end point), the whole state there where the
-    model keeps it (else None), and the state at the end."""
+    ``inf`` after the last, which is the end point; ``node_count`` of them are the
+    flight's), the whole state there where the model keeps it (else None), and the state
+    at the end."""
 
     grid_times: Float[Array, " n"]
     grid_states: PyTree
@@ -115,6 +116,7 @@ class Solution(eqx.Module):
     step_position: Float[Array, "k 3"]
     step_velocity: Float[Array, "k 3"]
     step_states: PyTree | None
+    node_count: Int[Array, ""]
     end_time: Float[Array, ""]
     end_state: PyTree
     event_mask: tuple
@@ -210,11 +212,11 @@ def _nodes(solved: _Solved, y0, kept):
     step-size controller's (not differentiated, as in diffrax)."""
     step_ts, step_ys = solved.nodes
     accepted = jnp.sum(jnp.isfinite(step_ts))
-    is_end = jnp.arange(step_ts.shape[0]) == jnp.maximum(accepted - 1, 0)
-    step_ts = jnp.where(is_end, solved.end_time, jax.lax.stop_gradient(step_ts))
-    step_ys = jnp.where(is_end[:, None], solved.end_state[:kept], step_ys)
+    end = jnp.maximum(accepted - 1, 0)
+    step_ts = jax.lax.stop_gradient(step_ts).at[end].set(solved.end_time)
+    step_ys = step_ys.at[end].set(solved.end_state[:kept])
     step_ts = jnp.concatenate([jnp.zeros(1, dtype=step_ts.dtype), step_ts])
-    return step_ts, jnp.concatenate([y0[None, :kept], step_ys])
+    return step_ts, jnp.concatenate([y0[None, :kept], step_ys]), accepted + 1
 
 
 def launch_times(spin, options: SimulationOptions, xp=jnp):
@@ -247,7 +249,7 @@ def solve(
     conditions = event_conditions(options, unravel)
     integrate = _solve_replayed if options.adjoint_method == "replay" else _solve_diffrax
     solved = integrate(problem, options, conditions)
-    step_ts, step_ys = _nodes(solved, problem.y0, problem.kept)
+    step_ts, step_ys, node_count = _nodes(solved, problem.y0, problem.kept)
     (grid_ts, grid_ys), (launch_ts, launch_ys) = solved.grid, solved.launch
     return Solution(
         grid_times=grid_ts,
@@ -258,6 +260,7 @@ def solve(
         step_position=step_ys[:, :3],
         step_velocity=step_ys[:, 3:OBSERVED],
         step_states=jax.vmap(unravel)(step_ys) if options.model.whole_state_at_nodes else None,
+        node_count=node_count,
         end_time=solved.end_time,
         end_state=unravel(solved.end_state),
         event_mask=solved.event_mask,

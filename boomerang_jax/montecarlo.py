@@ -17,7 +17,12 @@ comes from a cheaper model's flights where the model names one
 from the release's vertical speed. The chunk's batch axis is sharded over every device
 JAX sees (`jax.sharding`: a one-axis mesh over the batch; the vmapped solve is jitted
 with sharded inputs, so XLA partitions it), so the same call uses all GPUs of a host,
-or of many hosts after ``jax.distributed.initialize()``.
+or of many hosts after ``jax.distributed.initialize()``. Each chunk is first flown with
+the model's first-pass step limit (`first_pass`: a vmapped solve keeps every throw's
+accepted steps in buffers as long as its step limit, and for the averaged model's
+tens of steps the full limit's buffers cost more than the flights); the throws that
+reach it are flown again at the full limit (``flown_again``), so every outcome is the
+full limit's.
 
 Invalid throws. Every sampled throw must pass the same rules as a single `Throw`
 (`boomerang_jax.throw.throw_violations`: each number in its range, inclination >=
@@ -336,7 +341,9 @@ def _fly(design, base, numbers, options):
 class MonteCarloResult(eqx.Module):
     """Per-throw samples and outcomes (NumPy, in sample order) and run facts.
     ``violation`` is, per throw, the first validity rule it breaks (``""``: valid); an
-    invalid throw was not flown (NaN outcomes, status ``Status.INVALID_THROW``)."""
+    invalid throw was not flown (NaN outcomes, status ``Status.INVALID_THROW``).
+    ``flown_again``: throws that reached the first pass's step limit and were flown
+    again at the full one (`first_pass`)."""
 
     samples: dict[str, np.ndarray]
     outcomes: dict[str, np.ndarray]
@@ -345,6 +352,7 @@ class MonteCarloResult(eqx.Module):
     model: AbstractFlightModel
     chunk: int
     violation: np.ndarray
+    flown_again: int = 0
 
     @property
     def valid(self) -> np.ndarray:
@@ -398,25 +406,22 @@ def run(
     size = _padded_size(min(chunk, m))
 
     start = time.perf_counter()
+    first = first_pass(options)
     if order:
         expected = _expected_flight_time(design, base, valid_samples, options, size, progress)
         permutation = flown[np.argsort(expected, kind="stable")]
     else:
         permutation = flown
-    chunks = []
-    n_chunks = -(-m // size)
-    for c in range(n_chunks):
-        index = permutation[c * size : (c + 1) * size]
-        numbers = _on_devices({k: v[index] for k, v in samples.items()}, size)
-        chunks.append(jax.tree_util.tree_map(np.asarray, _fly(design, base, numbers, options)))
-        if progress:
-            done = int(30 * (c + 1) / n_chunks)
-            bar = "#" * done + "." * (30 - done)
-            sys.stderr.write(f"\rmontecarlo [{bar}] chunk {c + 1}/{n_chunks}")
-            sys.stderr.flush()
-    if progress:
-        sys.stderr.write("\n")
-    flat = jax.tree_util.tree_map(lambda *x: np.concatenate(x)[:m], *chunks)
+    flat = _fly_in_chunks(design, base, samples, permutation, size, first, progress)
+    # The throws that reached the first pass's step limit, flown again at the full one.
+    again = np.flatnonzero(flat["status"] == Status.MAX_STEPS) if first is not options else []
+    if len(again):
+        # In chunks of the same size: the full limit's program for that shape is the
+        # one kept from earlier runs (`boomerang_jax.stored_programs`).
+        redo = _fly_in_chunks(design, base, samples, permutation[again], size, options,
+                              progress, label="again")  # fmt: skip
+        for k, v in redo.items():
+            flat[k][again] = v
     outcomes = {}
     for k, v in flat.items():
         fill = np.nan if np.issubdtype(v.dtype, np.inexact) else Status.INVALID_THROW
@@ -430,7 +435,42 @@ def run(
         model=options.model,
         chunk=size,
         violation=violation,
+        flown_again=len(again),
     )
+
+
+def first_pass(options: SimulationOptions) -> SimulationOptions:
+    """``options`` with the model's first-pass step limit
+    (`boomerang_jax.models.SolverDefaults.first_pass_steps`) where that is below
+    ``options.steps_limit``, else ``options`` itself.
+
+    A vmapped solve keeps every throw's accepted steps in buffers as long as the step
+    limit, and their fill and read cost as much as the flight where the limit is far
+    above the steps a flight takes. A flight that ends below the first-pass limit is
+    the same flight as at the full limit; `run` flies those that reach it again."""
+    limit = options.model.defaults.first_pass_steps
+    if limit is None or limit >= options.steps_limit:
+        return options
+    return dataclasses.replace(options, max_steps=limit)
+
+
+def _fly_in_chunks(design, base, samples, order, size, options, progress, label="chunk"):
+    """Outcomes of the throws ``samples[order]`` (in that order), flown in chunks of
+    ``size`` (the last one padded)."""
+    chunks = []
+    n_chunks = -(-len(order) // size)
+    for c in range(n_chunks):
+        index = order[c * size : (c + 1) * size]
+        numbers = _on_devices({k: v[index] for k, v in samples.items()}, size)
+        chunks.append(jax.tree_util.tree_map(np.asarray, _fly(design, base, numbers, options)))
+        if progress:
+            done = int(30 * (c + 1) / n_chunks)
+            bar = "#" * done + "." * (30 - done)
+            sys.stderr.write(f"\rmontecarlo [{bar}] {label} {c + 1}/{n_chunks}")
+            sys.stderr.flush()
+    if progress:
+        sys.stderr.write("\n")
+    return jax.tree_util.tree_map(lambda *x: np.concatenate(x)[: len(order)], *chunks)
 
 
 def _padded_size(size: int) -> int:
@@ -465,10 +505,10 @@ def _expected_flight_time(design, base, samples, options, size, progress):
     # A cheaper model's flights of the same throws.
     # The pilot flies at the run's element count and tolerances (a fast preset's pilot is
     # fast too; at the defaults, the defaults).
-    pilot = SimulationOptions(
+    pilot = first_pass(SimulationOptions(
         model=pilot, t_max=options.t_max, catch=options.catch,
         n_per_blade=options.n_per_blade, rtol=options.rtol, atol=options.atol,
-    )  # fmt: skip
+    ))  # fmt: skip
     n = len(next(iter(samples.values())))
     out = []
     for c in range(-(-n // size)):
@@ -536,6 +576,7 @@ def summarise(result: MonteCarloResult, catch_radius: float = 1.0, seed: int | N
         "catch_probability_valid_ci": list(wilson_interval(successes, n_valid)),
         "mean_catch_error_m": float(np.mean(out["catch_error"][ok])) if ok.any() else None,
         "failed_solves": int((valid & ~ok).sum()),
+        "flown_again_at_full_step_limit": result.flown_again,
         "failures_by_status": {
             Status(s).label: int((status[valid] == s).sum()) for s in np.unique(status[valid & ~ok])
         },

@@ -157,20 +157,19 @@ def _outcomes(options, solution: ig.Solution, radius) -> dict:
     """Outcome numbers measured on the solver's nodes (module docstring)."""
     end = solution.end_state.position
     nodes = (solution.step_times, solution.step_position, solution.step_velocity)
-    on_flight = jnp.isfinite(solution.step_times)
+    count = solution.node_count
     plan = extrema.squared_distance(jnp.zeros(3), horizontal=True)
-    far = extrema.node_extremum(plan, *nodes, on_flight, maximise=True)
-    top = extrema.node_extremum(extrema.height(), *nodes, on_flight, maximise=True)
+    far = extrema.node_extremum(plan, *nodes, 0, count, maximise=True)
+    top = extrema.node_extremum(extrema.height(), *nodes, 0, count, maximise=True)
     max_distance = _root(far.value)
     # The return leg starts at the farthest point; if that is the end (it never came
-    # back), the return leg is the end point alone.
+    # back), the return leg is the end point alone (the range is empty).
     end_distance = _horizontal_distance(end)
     has_return_leg = end_distance < max_distance
-    index = jnp.arange(on_flight.shape[0])
-    returning = on_flight & (index >= far.index) & has_return_leg
-    close = extrema.node_extremum(plan, *nodes, returning, maximise=False)
+    leg = (far.index, jnp.where(has_return_leg, count, far.index))
+    close = extrema.node_extremum(plan, *nodes, *leg, maximise=False)
     to_catch = extrema.squared_distance(options.catch_point)
-    catch = extrema.node_extremum(to_catch, *nodes, returning, maximise=False)
+    catch = extrema.node_extremum(to_catch, *nodes, *leg, maximise=False)
     end_error = _safe_norm(end - options.catch_point)
     return {
         "flight_time": solution.end_time,

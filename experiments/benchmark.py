@@ -42,6 +42,7 @@ from boomerang_jax.trajectory import simulate  # noqa: E402
 from boomerang_jax.units import DEGREE  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
+import compile_costs  # noqa: E402
 import scipy_reference  # noqa: E402
 
 
@@ -128,8 +129,6 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
     """Throws per second of `boomerang_jax.montecarlo.run` for each model and size (after
     a compile run), the realistic scatter about the paper's throw from chest height,
     and the process's peak resident memory afterwards."""
-    import resource
-
     from boomerang_jax import montecarlo as mc
     from boomerang_jax import studies
 
@@ -146,8 +145,15 @@ def montecarlo_throughput(design, sizes, chunk, repeats=1):
             )
             out[f"montecarlo_{key}_{n}_throws_per_second"] = n / seconds
     out["montecarlo_chunk"] = chunk
-    out["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    out["peak_memory_mb"] = peak_memory_mb()
     return out
+
+
+def peak_memory_mb() -> float:
+    """This process's peak resident memory so far (MB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def sport_throw():
@@ -188,6 +194,7 @@ def montecarlo_fidelity(design, n_averaged, n_time_accurate, n_compare, chunk):
             result = mc.run(design, throw, scatter, n, jax.random.key(1), options, chunk=chunk)
             out[f"montecarlo_{key}_{fidelity}_throws_per_second"] = n / result.seconds
             out[f"montecarlo_{key}_{fidelity}_throws"] = n
+            out[f"montecarlo_{key}_{fidelity}_flown_again"] = result.flown_again
             print(f"montecarlo {key} {fidelity}: {n} throws, {n / result.seconds:.0f} throws/s",
                   file=sys.stderr, flush=True)  # fmt: skip
         out[f"montecarlo_{key}_fast_over_exact"] = (
@@ -393,11 +400,15 @@ def main():
     )
     parser.add_argument("--no-fit", action="store_true", help="skip the calibration fit's timing")
     parser.add_argument(
+        "--no-compile", action="store_true",
+        help="skip the cold compiles of each entry point (experiments/compile_costs.py)",
+    )  # fmt: skip
+    parser.add_argument(
         "--mc-fidelity", action="store_true",
         help="run only the Monte-Carlo fidelity presets' rows (exact vs fast) and stop",
     )  # fmt: skip
     parser.add_argument(
-        "--mc-fidelity-sizes", type=int, nargs=3, default=[100_000, 2000, 10_000],
+        "--mc-fidelity-sizes", type=int, nargs=3, default=[100_000, 100_000, 10_000],
         metavar=("AVERAGED", "TIME_ACCURATE", "COMPARE"),
         help="throws timed per preset for each model, and throws whose catch probabilities "
         "are compared",
@@ -406,8 +417,13 @@ def main():
 
     design = bj.load_design("vassberg_v")
     if args.mc_fidelity:
-        results = {"device": str(jax.devices()[0])}
+        # As the commands run it: one CPU device per core, the chunks sharded over them.
+        from boomerang_jax.cpu_devices import use_cores
+
+        use_cores()
+        results = {"device": str(jax.devices()[0]), "devices": len(jax.devices())}
         results.update(montecarlo_fidelity(design, *args.mc_fidelity_sizes, args.mc_chunk))
+        results["peak_memory_mb"] = peak_memory_mb()
         print(jsonio.dumps(results, indent=2))
         return
     throw = paper_throw(design)
@@ -493,6 +509,8 @@ def main():
     if not args.no_kernels:
         results.update(kernel_costs(design, throw))
         results.update(field_floors(results))
+    if not args.no_compile:
+        results.update(compile_costs.all_costs(args.mc_chunk))
 
     results.update(
         compile_s=results["time_accurate_compile_s"],
@@ -583,6 +601,14 @@ def main():
     for k, v in r.items():
         if k.startswith("montecarlo_") and k.endswith("_per_second"):
             rows.append((k.removeprefix("montecarlo_").replace("_", " "), f"{v:.0f}"))
+    if "compile_s_max" in r:
+        for model in compile_costs.MODELS:
+            for entry in compile_costs.ENTRIES:
+                c = r[f"compile_{model.replace('-', '_')}_{entry}"]
+                label = f"cold compile, {model} {entry.replace('_', ' ')}: trace / XLA"
+                split = f"{c['trace_s']:.1f} / {c['xla_s']:.1f}"
+                rows.append((label, f"{c['total_s']:.1f} s ({split})"))
+        rows.append(("cold compile, slowest entry point", f"{r['compile_s_max']:.1f} s"))
     if "peak_memory_mb" in r:
         rows.append(("peak memory (process RSS)", f"{r['peak_memory_mb']:.0f} MB"))
     width = max(len(k) for k, _ in rows)

@@ -52,6 +52,34 @@ def test_same_key_same_results_any_chunking(setup):
 
 
 @pytest.mark.slow
+def test_throws_at_the_first_pass_limit_are_flown_again(setup, monkeypatch):
+    """A chunk is first flown with a small step limit (short node buffers); the throws
+    that reach it are flown again at the full limit, and every outcome equals the run
+    at the full limit alone."""
+    design, throw, scatter = setup
+    key = jax.random.key(5)
+    monkeypatch.setattr(mc, "first_pass", lambda options: options)
+    full = mc.run(design, throw, scatter, 4, key, OPTIONS, chunk=4)
+    assert full.flown_again == 0
+    monkeypatch.setattr(mc, "first_pass", lambda o: dataclasses.replace(o, max_steps=18))
+    two = mc.run(design, throw, scatter, 4, key, OPTIONS, chunk=4)
+    assert 0 < two.flown_again < 4
+    assert mc.summarise(two)["flown_again_at_full_step_limit"] == two.flown_again
+    for k in full.outcomes:
+        np.testing.assert_allclose(two.outcomes[k], full.outcomes[k], rtol=1e-12, atol=1e-12)
+
+
+def test_first_pass_limit():
+    """The first pass shortens the step limit only where the model's is larger."""
+    averaged = mc.first_pass(OPTIONS)
+    limit = OPTIONS.model.defaults.first_pass_steps
+    assert averaged.steps_limit == limit < OPTIONS.steps_limit
+    assert dataclasses.replace(averaged, max_steps=None) == OPTIONS
+    small = dataclasses.replace(OPTIONS, max_steps=limit // 2)
+    assert mc.first_pass(small) is small
+
+
+@pytest.mark.slow
 def test_distributions_sample_what_they_say():
     n = 40000
     scatter = mc.ThrowScatter(

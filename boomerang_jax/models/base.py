@@ -65,7 +65,9 @@ class SolverDefaults(NamedTuple):
     are ``None``): ``max_steps`` and the save-grid size ``save_count``; the first step
     ``first_step`` (s); samples of the launch-curvature window per revolution; whether
     the Runge-Kutta stages are written out (`boomerang_jax.solvers`); the reverse mode
-    ("replay" or "checkpointed")."""
+    ("replay" or "checkpointed"); ``first_pass_steps``, the step limit a Monte-Carlo
+    chunk is first flown with (``None``: ``max_steps``; `boomerang_jax.montecarlo.run`
+    flies the throws that reach it again at the full limit)."""
 
     max_steps: int
     save_count: int
@@ -73,6 +75,7 @@ class SolverDefaults(NamedTuple):
     launch_points_per_revolution: int
     unrolled: bool
     adjoint: str
+    first_pass_steps: int | None = None
 
 
 class AbstractFlightModel(eqx.Module):

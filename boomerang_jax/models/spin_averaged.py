@@ -35,6 +35,7 @@ from ..averaging import (
     element_moments,
     loads_from_moments,
 )
+from ..extrema import fold_nodes
 from ..inflow import ActuatorDisk, Inflow, actuator_disk, as_inflow, quasi_steady
 from ..status import Status
 from ..throw import tip_speed_ratio
@@ -283,22 +284,35 @@ def _grid_derivative(values, times):
 def averaging_indicators(solution, throw, radius):
     """Smallest tip-speed ratio and largest spin-axis turn rate over spin rate along a
     spin-averaged flight, at the solver's nodes (the turn rate over each step: the angle
-    between its end axes over its length)."""
-    states = solution.step_states
-    on_flight = jnp.isfinite(solution.step_times)
-    air = states.velocity - jax.vmap(throw.wind.at)(
-        jnp.where(on_flight, states.position[:, 2], 0.0)
+    between its end axes over its length); block by block over the flight's own nodes
+    (`boomerang_jax.extrema.fold_nodes`), not differentiated."""
+    # Nothing in the loop is differentiated (reverse mode cannot enter a while_loop).
+    frozen = lambda x: jax.lax.stop_gradient(x) if eqx.is_array(x) else x  # noqa: E731
+    states, times, throw, radius = jax.tree_util.tree_map(
+        frozen, (solution.step_states, solution.step_times, throw, radius)
     )
-    chi = tip_speed_ratio(states.spin, radius, jnp.linalg.norm(air, axis=-1))
-    axis = states.axis / jnp.linalg.norm(states.axis, axis=-1, keepdims=True)
-    cosine = jnp.clip(jnp.sum(axis[1:] * axis[:-1], axis=-1), -1.0, 1.0)
-    dt = jnp.diff(solution.step_times)
-    spin = 0.5 * (jnp.abs(states.spin[1:]) + jnp.abs(states.spin[:-1]))
-    step_ok = on_flight[1:] & (dt > 0)
-    turn = jnp.arccos(cosine) / jnp.where(step_ok, dt * spin, 1.0)
-    min_chi = jnp.min(jnp.where(on_flight, chi, jnp.inf))
-    max_turn = jnp.max(jnp.where(step_ok, turn, 0.0))
-    return min_chi, max_turn
+    count = solution.node_count
+
+    def partial(index, on_flight, t, position, velocity, axis, spin):
+        air = velocity - jax.vmap(throw.wind.at)(jnp.where(on_flight, position[:, 2], 0.0))
+        chi = tip_speed_ratio(spin, radius, jnp.linalg.norm(air, axis=-1))
+        axis = axis / jnp.linalg.norm(axis, axis=-1, keepdims=True)
+        cosine = jnp.clip(jnp.sum(axis[1:] * axis[:-1], axis=-1), -1.0, 1.0)
+        dt = jnp.diff(t)
+        rate = 0.5 * (jnp.abs(spin[1:]) + jnp.abs(spin[:-1]))
+        step_ok = on_flight[1:] & on_flight[:-1] & (dt > 0)
+        turn = jnp.arccos(cosine) / jnp.where(step_ok, dt * rate, 1.0)
+        return (
+            jnp.min(jnp.where(on_flight, chi, jnp.inf)),
+            jnp.max(jnp.where(step_ok, turn, 0.0)),
+        )
+
+    def combine(a, b):
+        return jnp.minimum(a[0], b[0]), jnp.maximum(a[1], b[1])
+
+    arrays = (times, states.position, states.velocity, states.axis, states.spin)
+    init = (jnp.asarray(jnp.inf, dtype=times.dtype), jnp.asarray(0.0, dtype=times.dtype))
+    return fold_nodes(partial, combine, init, arrays, 0, count, overlap=1)
 
 
 class SpinAveraged(AbstractFlightModel):
@@ -335,7 +349,9 @@ class SpinAveraged(AbstractFlightModel):
             )
 
     whole_state_at_nodes = True
-    defaults = SolverDefaults(2000, 401, 1e-3, 8, unrolled=False, adjoint="checkpointed")
+    defaults = SolverDefaults(
+        2000, 401, 1e-3, 8, unrolled=False, adjoint="checkpointed", first_pass_steps=256
+    )
 
     def load_data(self, design, n_per_blade: int) -> AveragedLoadData:
         geometry = disk_geometry(design.elements(n_per_blade), design.airfoil)

@@ -93,7 +93,9 @@ class TimeAccurate(AbstractFlightModel):
     name = "time-accurate"
     resolves_spin = True
     whole_state_at_nodes = False
-    defaults = SolverDefaults(16384, 4001, 1e-4, 48, unrolled=True, adjoint="replay")
+    defaults = SolverDefaults(
+        16384, 4001, 1e-4, 48, unrolled=True, adjoint="replay", first_pass_steps=4096
+    )
 
     def __check_init__(self):
         if self.inflow.prescribed_wake:
