@@ -415,12 +415,14 @@ def main():
     )  # fmt: skip
     args = parser.parse_args()
 
-    design = bj.load_design("vassberg_v")
     if args.mc_fidelity:
-        # As the commands run it: one CPU device per core, the chunks sharded over them.
+        # As the commands run it: one CPU device per core, the chunks sharded over them
+        # (before anything starts JAX's backend).
         from boomerang_jax.cpu_devices import use_cores
 
         use_cores()
+    design = bj.load_design("vassberg_v")
+    if args.mc_fidelity:
         results = {"device": str(jax.devices()[0]), "devices": len(jax.devices())}
         results.update(montecarlo_fidelity(design, *args.mc_fidelity_sizes, args.mc_chunk))
         results["peak_memory_mb"] = peak_memory_mb()

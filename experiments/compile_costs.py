@@ -2,6 +2,8 @@
 
     python experiments/compile_costs.py            # table, every entry point
     python experiments/compile_costs.py --json     # one JSON object
+    python experiments/compile_costs.py --one averaged simulate \
+        --xla-option xla_backend_optimization_level=0   # one entry, an XLA option
 
 Each entry point is compiled in a fresh Python process (a cold start, as a user's first
 command sees it; no compilation cache, no stored programs), on the paper's Fig. 42 throw
@@ -14,8 +16,8 @@ of the built-in V with the default options, for both models:
   scatter (`boomerang_jax.montecarlo`'s vmapped program, first-pass step limit).
 
 Per entry point: ``trace_s`` (Python tracing to a jaxpr), ``lower_s`` (to StableHLO),
-``xla_s`` (XLA's compile) and their sum ``total_s``; ``compile_s_max`` is the largest
-total. One CPU device (the chunk unsharded).
+``xla_s`` (XLA's compile) and their sum ``total_s``, then the compiled program's run
+time; ``compile_s_max`` is the largest total. One CPU device (the chunk unsharded).
 """
 
 import argparse
@@ -28,9 +30,11 @@ ENTRIES = ("simulate", "gradient", "montecarlo_chunk")
 MODELS = ("time-accurate", "averaged")
 
 
-def measure(model: str, entry: str, chunk: int) -> dict:
+def measure(model: str, entry: str, chunk: int, xla_options: dict | None = None) -> dict:
     """Trace, lower and compile one entry point in this process (cold if nothing was
-    compiled before)."""
+    compiled before), with XLA ``compiler_options`` if given; then the compiled
+    program's run time (``run_ms``, median of 10 calls) and, for ``simulate``, the
+    landing point (m)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -75,13 +79,32 @@ def measure(model: str, entry: str, chunk: int) -> dict:
     lowered = traced.lower()
     out["lower_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    compiled = lowered.compile()
+    compiled = lowered.compile(compiler_options=xla_options) if xla_options else lowered.compile()
     out["xla_s"] = time.perf_counter() - start
     out["total_s"] = out["trace_s"] + out["lower_s"] + out["xla_s"]
     out["jaxpr_equations"] = _equations(traced.jaxpr.jaxpr)
     out["hlo_kb"] = len(lowered.as_text()) / 1024
-    jax.block_until_ready(compiled(dynamic))
+    result = jax.block_until_ready(compiled(dynamic))
+    times = []
+    for _ in range(10):
+        start = time.perf_counter()
+        jax.block_until_ready(compiled(dynamic))
+        times.append(time.perf_counter() - start)
+    out["run_ms"] = float(np.median(times)) * 1e3
+    if entry == "simulate":
+        out["landing_point_m"] = np.asarray(result["landing_point"]).tolist()
     return out
+
+
+def _option(text: str):
+    """``KEY=VALUE`` as a compiler option: an integer, true/false, or a string."""
+    key, _, value = text.partition("=")
+    if value.lower() in ("true", "false"):
+        return key, value.lower() == "true"
+    try:
+        return key, int(value)
+    except ValueError:
+        return key, value
 
 
 def _equations(jaxpr) -> int:
@@ -120,10 +143,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--chunk", type=int, default=1000, help="Monte-Carlo chunk size")
-    parser.add_argument("--one", nargs=2, metavar=("MODEL", "ENTRY"), help=argparse.SUPPRESS)
+    parser.add_argument("--one", nargs=2, metavar=("MODEL", "ENTRY"),
+                        help="measure one entry point here, print its JSON")  # fmt: skip
+    parser.add_argument("--xla-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an XLA compiler option for --one (e.g. "
+                             "xla_backend_optimization_level=0)")  # fmt: skip
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(measure(*args.one, args.chunk)))
+        options = dict(_option(o) for o in args.xla_option)
+        print(json.dumps(measure(*args.one, args.chunk, options)))
         return
     out = all_costs(args.chunk)
     if args.json:

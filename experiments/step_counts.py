@@ -1,0 +1,85 @@
+"""How many solver steps Monte-Carlo flights take: the evidence for each model's
+first-pass step limit (`boomerang_jax.models.SolverDefaults.first_pass_steps`).
+
+    python experiments/step_counts.py                       # both models, 5000 / 400 throws
+    python experiments/step_counts.py --model averaged --n 2000
+
+For each built-in design thrown by hand from chest height (`studies.hand_throw`), and
+the sport boomerang's 73 deg throw, under the realistic scatter (`realistic_scatter`,
+key 3): the largest, 99th-percentile and median step count of `montecarlo.run`'s
+flights and their statuses, with the model's defaults (no inflow) and with Pitt-Peters
+inflow and the section pitching moment, at the given fidelity presets. A throw that
+reaches the first pass's limit is flown again at the full one, so the counts are the
+full limit's.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import boomerang_jax as bj  # noqa: E402
+from boomerang_jax import montecarlo as mc  # noqa: E402
+from boomerang_jax import studies  # noqa: E402
+from boomerang_jax.cpu_devices import use_cores  # noqa: E402
+from boomerang_jax.options import SimulationOptions  # noqa: E402
+from boomerang_jax.status import Status  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+import benchmark  # noqa: E402
+
+
+def cases():
+    """(label, design, throw): each built-in design's hand throw, the sport 73 deg throw."""
+    out = []
+    for name in ("vassberg_v", "sport_twoarm", "tri_blade", "idealised_pair"):
+        design = bj.load_design(name)
+        out.append((f"{name}, hand throw", design, studies.hand_throw(design)))
+    design, throw, _ = benchmark.sport_throw()
+    out.append(("sport_twoarm, 73 deg throw", design, throw))
+    return out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", choices=("averaged", "time-accurate"), nargs="*",
+                        default=["averaged", "time-accurate"])  # fmt: skip
+    parser.add_argument("--n", type=int, nargs=2, default=[5000, 400],
+                        metavar=("AVERAGED", "TIME_ACCURATE"), help="throws per case")  # fmt: skip
+    parser.add_argument("--fidelity", nargs="*", default=None,
+                        help="presets (default: exact and fast for the averaged model, "
+                             "exact for the time-accurate one)")  # fmt: skip
+    args = parser.parse_args()
+    use_cores()
+    mc.OUTCOMES = mc.OUTCOMES + ("steps",)
+    print("| model | physics | preset | throw | steps: max / p99 / median | statuses |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name in args.model:
+        kind = bj.SpinAveraged if name == "averaged" else bj.TimeAccurate
+        n = args.n[0] if name == "averaged" else args.n[1]
+        presets = args.fidelity or (["exact", "fast"] if name == "averaged" else ["exact"])
+        for physics, model in (("none", kind()),
+                               ("Pitt-Peters + C_m", kind(inflow="pitt-peters",
+                                                          pitching_moment=True))):  # fmt: skip
+            for preset in presets:
+                options = mc.options_for(preset, SimulationOptions(model=model))
+                for label, design, throw in cases():
+                    scatter = mc.realistic_scatter(throw, design)
+                    result = mc.run(design, throw, scatter, n, jax.random.key(3), options)
+                    steps = result.outcomes["steps"][result.valid]
+                    codes, counts = np.unique(result.outcomes["status"][result.valid],
+                                              return_counts=True)  # fmt: skip
+                    statuses = ", ".join(f"{Status(int(c)).label} {k}"
+                                         for c, k in zip(codes, counts, strict=True))  # fmt: skip
+                    print(f"| {name} | {physics} | {preset} | {label} | {steps.max():.0f} / "
+                          f"{np.percentile(steps, 99):.0f} / {np.median(steps):.0f} | "
+                          f"{statuses} |", flush=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
