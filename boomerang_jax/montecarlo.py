@@ -21,8 +21,8 @@ or of many hosts after ``jax.distributed.initialize()``. Each chunk is first flo
 the model's first-pass step limit (`first_pass`: a vmapped solve keeps every throw's
 accepted steps in buffers as long as its step limit, and for the averaged model's
 tens of steps the full limit's buffers cost more than the flights); the throws that
-reach it are flown again at the full limit (``flown_again``), so every outcome is the
-full limit's.
+reach it are flown again at the full limit (``flown_again``), so a flight's outcomes are
+the full limit's (to rounding: which throws share a chunk can differ, docs/montecarlo.md).
 
 Invalid throws. Every sampled throw must pass the same rules as a single `Throw`
 (`boomerang_jax.throw.throw_violations`: each number in its range, inclination >=

@@ -14,6 +14,7 @@ full limit's.
 """
 
 import argparse
+import gc
 import sys
 from pathlib import Path
 
@@ -79,6 +80,10 @@ def main():
                     print(f"| {name} | {physics} | {preset} | {label} | {steps.max():.0f} / "
                           f"{np.percentile(steps, 99):.0f} / {np.median(steps):.0f} | "
                           f"{statuses} |", flush=True)  # fmt: skip
+                    # Each compiled program holds memory mappings; a process that keeps
+                    # them all passes Linux's default limit (tests/conftest.py).
+                    jax.clear_caches()
+                    gc.collect()
 
 
 if __name__ == "__main__":
