@@ -35,7 +35,7 @@ import jax.numpy as jnp
 
 SCAN_POINTS = 9  # per interval, before Newton
 NEWTON_STEPS = 3
-BLOCK = 64  # nodes per block of the best-node search
+BLOCK = 64  # nodes per block of the best-node search (a cost setting; results do not depend on it)
 
 
 class Measure(NamedTuple):

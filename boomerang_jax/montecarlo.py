@@ -510,11 +510,7 @@ def _expected_flight_time(design, base, samples, options, size, progress):
         n_per_blade=options.n_per_blade, rtol=options.rtol, atol=options.atol,
     ))  # fmt: skip
     n = len(next(iter(samples.values())))
-    out = []
-    for c in range(-(-n // size)):
-        part = _on_devices({k: v[c * size : (c + 1) * size] for k, v in samples.items()}, size)
-        out.append(np.asarray(_fly(design, base, part, pilot)["flight_time"]))
-    return np.concatenate(out)[:n]
+    return _fly_in_chunks(design, base, samples, np.arange(n), size, pilot, False)["flight_time"]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054):

@@ -67,7 +67,10 @@ class SolverDefaults(NamedTuple):
     the Runge-Kutta stages are written out (`boomerang_jax.solvers`); the reverse mode
     ("replay" or "checkpointed"); ``first_pass_steps``, the step limit a Monte-Carlo
     chunk is first flown with (``None``: ``max_steps``; `boomerang_jax.montecarlo.run`
-    flies the throws that reach it again at the full limit)."""
+    flies the throws that reach it again at the full limit). ``first_pass_steps`` is a
+    cost setting, not physics: each model's is set above the step counts
+    ``python experiments/step_counts.py`` measures for its usual flights
+    (docs/montecarlo.md)."""
 
     max_steps: int
     save_count: int
