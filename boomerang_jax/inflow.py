@@ -83,9 +83,11 @@ The kinds, in order of what they add:
 Solving it. The loads depend on the inflow; for the linear BET the normal loads are
 affine in it, ``Q(v) = Q0 - B v``, and the caller supplies ``Q0`` and ``B``. With ``L``
 frozen the system is linear (the closed form); ``L`` depends on ``v0`` through ``V_T``,
-``V_m`` and ``chi``, which a few Newton steps polish. The gradient is the implicit one:
-a last Newton step from the converged, gradient-stopped point carries the derivative
-``dv/dtheta = -J^-1 dR/dtheta`` exactly (at convergence).
+``V_m`` and ``chi``, so the solve is one scalar equation in ``v0``, with a kink where the
+through-flow ``lambda`` changes sign (`quasi_steady`: Newton steps on the root's side of
+it). The gradient is the implicit one: a last Newton step from the converged,
+gradient-stopped point carries the derivative ``dv/dtheta = -J^-1 dR/dtheta`` exactly
+(at convergence).
 """
 
 import math
@@ -101,7 +103,8 @@ INFLOW_KINDS = (
     "none", "uniform", "linear", "pitt-peters", "dynamic-pitt-peters", "vortex-wake"
 )  # fmt: skip
 DISK_KINDS = ("uniform", "linear", "pitt-peters")  # the quasi-steady actuator-disk models
-NEWTON_STEPS = 3  # after the closed form: hover and climb converge to rounding
+NEWTON_STEPS = 4  # on each side of the kink (`quasi_steady`; experiments/inflow_solve.py)
+CONVERGED = 1e-6  # m/s over (1 + |v0|): a root on the first side (`quasi_steady`)
 APPARENT_MASS = (128.0 / (75.0 * math.pi), 16.0 / (45.0 * math.pi), 16.0 / (45.0 * math.pi))
 
 
@@ -174,58 +177,116 @@ def _safe_div(num, den, tiny=1e-12):
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
 
 
-def gain_matrix(kind: str, v0, speed_inplane, upflow) -> Float[Array, "3 3"]:
-    """``L V^-1`` of the module docstring (s/m), with the columns and rows ``kind``
-    leaves out set to zero; ``v0`` the uniform inflow (m/s), ``speed_inplane`` ``V_par``
-    and ``upflow`` ``V_z`` (m/s)."""
+def _gain_entries(kind: str, v0, speed_inplane, upflow, side=None):
+    """The entries of ``L V^-1`` that can be nonzero, ``(g00, g01, g10, g11, g22)``
+    (s/m; `gain_matrix`)."""
     through = v0 - upflow
     total = jnp.sqrt(speed_inplane**2 + through**2 + 1e-24)
-    wake_side = jnp.abs(through)  # the wake leaves on the side the flow leaves
-    cos_chi = wake_side / total
-    tan_half = _safe_div(speed_inplane, total + wake_side)
-    mass_flow = (speed_inplane**2 + through * (through + v0)) / total
-    coupling = 15.0 * math.pi / 64.0 * tan_half
+    # The wake leaves on the side the flow leaves.
+    wake_side = jnp.abs(through) if side is None else side * through
+    per_total = 1.0 / total
+    cos_chi = wake_side * per_total
+    # tan(chi/2) = V_par / (V_T + |lambda|) = V_par / (V_T (1 + cos chi))
+    per_cos = 1.0 / (1.0 + cos_chi)
+    coupling = 15.0 * math.pi / 64.0 * speed_inplane * per_total * per_cos
     zero = 0.0 * total
     if kind == "uniform":
-        rows = [[0.5 / total, zero, zero], [zero, zero, zero], [zero, zero, zero]]
-    elif kind == "linear":
-        rows = [[0.5 / total, zero, zero], [coupling / total, zero, zero], [zero, zero, zero]]
-    elif kind == "pitt-peters":
-        rows = [
-            [0.5 / total, -coupling / mass_flow, zero],
-            [coupling / total, 4.0 * cos_chi / ((1.0 + cos_chi) * mass_flow), zero],
-            [zero, zero, 4.0 / ((1.0 + cos_chi) * mass_flow)],
-        ]
-    else:
-        raise DesignError(f"inflow = {kind!r}; allowed: {', '.join(DISK_KINDS)} here")
-    return jnp.stack([jnp.stack(r) for r in rows])
+        return 0.5 * per_total, zero, zero, zero, zero
+    if kind == "linear":
+        return 0.5 * per_total, zero, coupling * per_total, zero, zero
+    if kind == "pitt-peters":
+        per_mass = total / (speed_inplane**2 + through * (through + v0))
+        skew = 4.0 * per_cos * per_mass
+        return 0.5 * per_total, -coupling * per_mass, coupling * per_total, cos_chi * skew, skew
+    raise DesignError(f"inflow = {kind!r}; allowed: {', '.join(DISK_KINDS)} here")
 
 
-# The solve's 3x3 algebra as broadcasts and sums, not matrix products: XLA fuses these
-# into a few elementwise kernels, where each small matrix product is a kernel of its own
-# (on a CPU the launches cost more than the arithmetic; measured in docs/speed.md).
+def gain_matrix(kind: str, v0, speed_inplane, upflow, side=None) -> Float[Array, "3 3"]:
+    """``L V^-1`` of the module docstring (s/m), with the columns and rows ``kind``
+    leaves out set to zero; ``v0`` the uniform inflow (m/s), ``speed_inplane`` ``V_par``
+    and ``upflow`` ``V_z`` (m/s). ``side`` (None, or +-1: the sign of ``lambda`` on a
+    branch) takes the wake's side as given instead of from the sign of ``lambda``: the
+    smooth branch on that side, continued past ``lambda = 0`` (`quasi_steady`)."""
+    g00, g01, g10, g11, g22 = _gain_entries(kind, v0, speed_inplane, upflow, side)
+    zero = 0.0 * g00
+    return jnp.stack(
+        [jnp.stack(r) for r in [[g00, g01, zero], [g10, g11, zero], [zero, zero, g22]]]
+    )
+
+
+# The solve's 3x3 algebra on scalars (tuples of arrays), not arrays of matrices: it is all
+# elementwise, so over a batch of flights XLA vectorises it across the batch, and it has no
+# small matrix products, each a kernel of its own on a CPU (docs/speed.md).
 def _mat_vec(a, x):
-    return jnp.sum(a * x, axis=-1)
+    return tuple(sum(r * y for r, y in zip(row, x, strict=True)) for row in a)
 
 
-def _mat_mat(a, b):
-    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
+def _system(gain, b, rho_a):
+    """``M = rho A 1 + G B`` for ``G`` given by its entries (`_gain_entries`)."""
+    g00, g01, g10, g11, g22 = gain
+    b0, b1, b2 = b
+    eye = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    rows = (
+        [g00 * x + g01 * y for x, y in zip(b0, b1, strict=True)],
+        [g10 * x + g11 * y for x, y in zip(b0, b1, strict=True)],
+        [g22 * x for x in b2],
+    )
+    return tuple(
+        tuple(rho_a * e + m for e, m in zip(er, r, strict=True))
+        for er, r in zip(eye, rows, strict=True)
+    )
+
+
+def _gain_times(gain, x):
+    """``G x`` for ``G`` given by its entries."""
+    g00, g01, g10, g11, g22 = gain
+    return g00 * x[0] + g01 * x[1], g10 * x[0] + g11 * x[1], g22 * x[2]
+
+
+def _adjugate(m):
+    """The adjugate of a 3x3 ``m`` (rows of scalars) and its determinant."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+    adjugate = (
+        (m11 * m22 - m12 * m21, m02 * m21 - m01 * m22, m01 * m12 - m02 * m11),
+        (m12 * m20 - m10 * m22, m00 * m22 - m02 * m20, m02 * m10 - m00 * m12),
+        (m10 * m21 - m11 * m20, m01 * m20 - m00 * m21, m00 * m11 - m01 * m10),
+    )
+    return adjugate, m00 * adjugate[0][0] + m01 * adjugate[1][0] + m02 * adjugate[2][0]
+
+
+def _scalars(a):
+    """An array's entries as (nested) tuples of scalars: a vector's, or a matrix's rows."""
+    return tuple(_scalars(x) if x.ndim else x for x in a)
 
 
 def _solve3(a, b):
-    """``a^-1 b`` for a 3x3 ``a`` and a 3-vector ``b``, by the adjugate."""
-    c0, c1, c2 = a[:, 0], a[:, 1], a[:, 2]
-    adjugate = jnp.stack([jnp.cross(c1, c2), jnp.cross(c2, c0), jnp.cross(c0, c1)])
-    return _mat_vec(adjugate, b) / jnp.sum(c0 * jnp.cross(c1, c2))
+    """``a^-1 b`` for a 3x3 ``a`` and a 3-vector ``b`` (arrays), by the adjugate."""
+    adjugate, det = _adjugate(tuple(tuple(a[i, j] for j in range(3)) for i in range(3)))
+    return jnp.stack(_mat_vec(adjugate, tuple(b[i] for i in range(3)))) / det
 
 
 def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, disk):
     """The inflow ``[v0, vc, vs]`` (m/s) solving ``rho A v = L V^-1 (Q0 - B v)``.
 
-    The closed form with ``L V^-1`` frozen at a first estimate of ``v0``, then
-    `NEWTON_STEPS` Newton steps with the Jacobian in closed form (``L V^-1`` moves with
-    ``v0`` alone, so it takes one scalar derivative), the last carrying the gradient
-    (module docstring).
+    With ``v0`` given, the system is linear in ``v`` (``L V^-1`` moves with ``v0``
+    alone): ``v = phi(v0)``, the closed form. So it is one scalar equation,
+    ``F(v0) = v0 - phi_0(v0) = 0``. ``phi`` is smooth except at ``lambda = v0 - V_z = 0``,
+    where the wake changes side and ``|lambda|`` in ``L`` has a kink. Near hover and in
+    slow descent the root lies close to it, and Newton steps across the kink need not
+    converge. So each side of the kink is solved on its own smooth branch
+    (`gain_matrix`'s ``side``), by `NEWTON_STEPS` Newton steps that stay on it (a step
+    that would leave it halves the distance to the kink instead): the side ``v0 = 0`` is
+    on, from the closed form at momentum theory's estimate, and the other side, from the
+    kink. The root is the first one's where it converges, else the second's: the root
+    nearest zero inflow in the direction of the thrust, the one that grows continuously
+    from zero load. Where momentum theory has several roots (descending axially faster
+    than twice the hover induced velocity), that is the windmill-brake one.
+
+    In the vortex-ring state (slow, nearly axial descent, about ``v_h < V_z < 2 v_h``)
+    momentum theory has no root of its own; the moments' coupling may give one, and a
+    state deep in it may not converge. It is not treated specially (module docstring).
+    The gradient is the implicit one: a last Newton step on the whole residual from the
+    converged, gradient-stopped point.
 
     Args:
         kind: one of `INFLOW_KINDS` except "none".
@@ -239,29 +300,62 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
     rho_a = density * disk.momentum_area
     args = (loads_0, stiffness, speed_inplane, upflow, rho_a)
     q0, b, speed, up, ra = jax.lax.stop_gradient(args)
-    eye = jnp.eye(3)
+    q0, b = _scalars(q0), _scalars(b)
 
-    def frozen(v0):
-        gain = gain_matrix(kind, v0, speed, up)
-        return _solve3(ra * eye + _mat_mat(gain, b), _mat_vec(gain, q0))
+    def excess(v0, side):
+        """``F(v0)``, its slope ``1 - e0 . M^-1 G' (Q0 - B phi)`` (``M = rho A 1 + G B``,
+        ``G = L V^-1`` on ``side``'s branch, ``G' = dG/dv0``), and ``phi(v0)``."""
+        gain, slope = jax.jvp(lambda x: _gain_entries(kind, x, speed, up, side), (v0,),
+                              (jnp.ones_like(v0),))  # fmt: skip
+        adjugate, det = _adjugate(_system(gain, b, ra))
+        v = tuple(x / det for x in _mat_vec(adjugate, _gain_times(gain, q0)))
+        rest = tuple(q - bv for q, bv in zip(q0, _mat_vec(b, v), strict=True))
+        dv0 = _mat_vec(adjugate[:1], _gain_times(slope, rest))[0] / det
+        return v0 - v[0], 1.0 - dv0, v
 
-    def newton(v):
-        """R(v) = rho A v - G(v0) (Q0 - B v) and dR/dv = rho A 1 + G B - (dG/dv0 (Q0 -
-        B v)) e0, at fixed inputs."""
-        gain, slope = jax.jvp(lambda v0: gain_matrix(kind, v0, speed, up), (v[0],), (1.0,))
-        rest = q0 - _mat_vec(b, v)
-        jacobian = ra * eye + _mat_mat(gain, b) - _mat_vec(slope, rest)[:, None] * eye[0]
-        return ra * v - _mat_vec(gain, rest), jacobian
+    def newton(start, side):
+        v0 = start
+        for _ in range(NEWTON_STEPS):
+            value, derivative, _ = excess(v0, side)
+            step = v0 - _safe_div(value, derivative)
+            v0 = jnp.where(side * (step - kink) >= 0.0, step, 0.5 * (v0 + kink))
+        value, _, v = excess(v0, side)
+        return value, jnp.stack(v)
 
+    kink = up  # lambda = 0
+    first = jnp.where(kink > 0.0, -1.0, 1.0)  # the side v0 = 0 is on
+    # On the first side: momentum theory's estimate if it lies there, else half-way from
+    # zero to the kink.
     hover = jnp.sqrt(jnp.abs(q0[0]) / (2.0 * ra))
-    v = frozen(q0[0] / (2.0 * ra * jnp.sqrt(speed**2 + up**2 + hover**2 + 1e-24) + b[0, 0]))
-    for _ in range(NEWTON_STEPS - 1):
-        residual, jacobian = newton(v)
-        v = v - _solve3(jacobian, residual)
-    _, jacobian = newton(v)
-    q0, b, speed, up, ra = args  # the last step's residual carries the gradient
-    residual = ra * v - _mat_vec(gain_matrix(kind, v[0], speed, up), q0 - _mat_vec(b, v))
-    return v - _solve3(jax.lax.stop_gradient(jacobian), residual)
+    guess = q0[0] / (2.0 * ra * jnp.sqrt(speed**2 + up**2 + hover**2 + 1e-24) + b[0][0])
+    start = jnp.where(first * (guess - kink) > 0.0, guess, 0.5 * kink)
+    # Then the closed form there (the fixed-point step), kept if it stays on that side.
+    frozen = excess(start, first)[2][0]
+    start = jnp.where(first * (frozen - kink) > 0.0, frozen, 0.5 * (start + kink))
+    # Both sides at once (a batch of two: one pass of fused kernels, not two).
+    left, v = jax.vmap(newton)(jnp.stack([start, kink]), jnp.stack([first, -first]))
+    near = jnp.abs(left[0]) <= CONVERGED * (1.0 + jnp.abs(v[0, 0]))
+    side = jnp.where(near, first, -first)
+    v = _scalars(jnp.where(near, v[0], v[1]))
+
+    def residual(q0, b, speed, up, ra):
+        """``R(v) = rho A v - G (Q0 - B v)`` at the solution, in the inputs."""
+        gain = _gain_entries(kind, v[0], speed, up, side)
+        rest = tuple(q - bv for q, bv in zip(q0, _mat_vec(b, v), strict=True))
+        return tuple(ra * x - g for x, g in zip(v, _gain_times(gain, rest), strict=True))
+
+    # dR/dv = M - (G' (Q0 - B v)) e0^T at the gradient-stopped point; the last Newton
+    # step's residual carries the gradient.
+    gain, slope = jax.jvp(lambda x: _gain_entries(kind, x, speed, up, side), (v[0],),
+                          (jnp.ones_like(v[0]),))  # fmt: skip
+    rest = tuple(q - bv for q, bv in zip(q0, _mat_vec(b, v), strict=True))
+    column = _gain_times(slope, rest)
+    m = _system(gain, b, ra)
+    jacobian = tuple((r[0] - c,) + tuple(r[1:]) for r, c in zip(m, column, strict=True))
+    adjugate, det = _adjugate(jacobian)
+    loads_0, stiffness = _scalars(loads_0), _scalars(stiffness)
+    r = residual(loads_0, stiffness, speed_inplane, upflow, rho_a)
+    return jnp.stack([x - y / det for x, y in zip(v, _mat_vec(adjugate, r), strict=True)])
 
 
 def wake_coordinates(positions_xy, d1_xy, radius):

@@ -10,7 +10,9 @@ key 3): the largest, 99th-percentile and median step count of `montecarlo.run`'s
 flights and their statuses, with the model's defaults (no inflow) and with Pitt-Peters
 inflow and the section pitching moment, at the given fidelity presets. A throw that
 reaches the first pass's limit is flown again at the full one, so the counts are the
-full limit's.
+full limit's. ``--one-pass`` flies each case again in one pass at the full limit and
+counts the throws whose status or catch error (by more than 1 mm) differs: the two-pass
+run's outcomes should be the full limit's.
 """
 
 import argparse
@@ -46,6 +48,21 @@ def cases():
     return out
 
 
+def differ_from_one_pass(result, design, throw, scatter, n, options) -> int:
+    """Throws whose status or catch error (by more than 1 mm) differs in a one-pass run."""
+    first_pass = mc.first_pass
+    mc.first_pass = lambda options: options
+    try:
+        one = mc.run(design, throw, scatter, n, jax.random.key(3), options)
+    finally:
+        mc.first_pass = first_pass
+    valid = result.valid
+    status = result.outcomes["status"][valid] != one.outcomes["status"][valid]
+    a, b = result.outcomes["catch_error"][valid], one.outcomes["catch_error"][valid]
+    error = ~(np.abs(a - b) <= 1e-3) & ~(np.isnan(a) & np.isnan(b))
+    return int(np.sum(status | error))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", choices=("averaged", "time-accurate"), nargs="*",
@@ -55,11 +72,14 @@ def main():
     parser.add_argument("--fidelity", nargs="*", default=None,
                         help="presets (default: exact and fast for the averaged model, "
                              "exact for the time-accurate one)")  # fmt: skip
+    parser.add_argument("--one-pass", action="store_true",
+                        help="compare each case with a one-pass run at the full limit")  # fmt: skip
     args = parser.parse_args()
     use_cores()
     mc.OUTCOMES = mc.OUTCOMES + ("steps",)
-    print("| model | physics | preset | throw | steps: max / p99 / median | statuses |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    extra = " differ from one pass |" if args.one_pass else ""
+    print("| model | physics | preset | throw | steps: max / p99 / median | statuses |" + extra)
+    print("| --- | --- | --- | --- | --- | --- |" + (" --- |" if args.one_pass else ""))
     for name in args.model:
         kind = bj.SpinAveraged if name == "averaged" else bj.TimeAccurate
         n = args.n[0] if name == "averaged" else args.n[1]
@@ -77,9 +97,14 @@ def main():
                                               return_counts=True)  # fmt: skip
                     statuses = ", ".join(f"{Status(int(c)).label} {k}"
                                          for c, k in zip(codes, counts, strict=True))  # fmt: skip
-                    print(f"| {name} | {physics} | {preset} | {label} | {steps.max():.0f} / "
-                          f"{np.percentile(steps, 99):.0f} / {np.median(steps):.0f} | "
-                          f"{statuses} |", flush=True)  # fmt: skip
+                    row = (f"| {name} | {physics} | {preset} | {label} | {steps.max():.0f} / "
+                           f"{np.percentile(steps, 99):.0f} / {np.median(steps):.0f} | "
+                           f"{statuses} |")  # fmt: skip
+                    if args.one_pass:
+                        row += (
+                            f" {differ_from_one_pass(result, design, throw, scatter, n, options)} |"
+                        )
+                    print(row, flush=True)
                     # Each compiled program holds memory mappings; a process that keeps
                     # them all passes Linux's default limit (tests/conftest.py).
                     jax.clear_caches()

@@ -147,6 +147,70 @@ def test_implicit_gradient_matches_finite_differences(coupled_case):
     assert np.all(np.isfinite(jax.grad(f)(x0.at[1].set(0.0))))  # hover: still finite
 
 
+# A slow, descending state of a sport boomerang's flight (the end of one in
+# experiments/inflow_solve.py's sample): V_par 0.89 m/s, with the upflow swept through
+# the through-flow's change of sign. Newton steps across the kink did not converge here.
+SLOW_LOADS = jnp.array([0.869, -0.134, 0.142])
+SLOW_STIFFNESS = jnp.array(
+    [[0.491, -0.017, 0.073], [-0.017, 0.215, 0.016], [0.073, 0.016, 0.028]]
+)  # fmt: skip
+SLOW_SPEED, SLOW_DISK = 0.891, inf.ActuatorDisk(radius=jnp.asarray(0.29), area=jnp.asarray(0.2112))
+
+
+def _first_root_by_scan(loads, b, speed, upflow, rho_a):
+    """The root of ``v0 - phi_0(v0)`` nearest zero in the thrust's direction, by a scan
+    of ``v0`` and bisection (``phi``: the closed form at ``v0``, `inf.gain_matrix` as it
+    is, with the kink), the sign changes where the closed form has a pole left out."""
+
+    def excess(v0):
+        gain = inf.gain_matrix("pitt-peters", v0, speed, upflow)
+        return v0 - jnp.linalg.solve(rho_a * jnp.eye(3) + gain @ b, gain @ loads)[0]
+
+    grid = np.sign(float(loads[0])) * np.linspace(0.0, 10.0, 20001)
+    values = np.asarray(jax.vmap(excess)(jnp.asarray(grid)))
+    for k in np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:])):
+        lo, hi = grid[k], grid[k + 1]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            same = np.sign(float(excess(mid))) == np.sign(values[k])
+            lo, hi = (mid, hi) if same else (lo, mid)
+        if abs(float(excess(lo))) < 1e-9:
+            return lo
+    raise AssertionError("no root in the scan")
+
+
+def test_the_solve_converges_where_the_through_flow_changes_sign():
+    """Swept through ``lambda = 0``: every solution satisfies its equation, and it is
+    the root nearest zero inflow in the thrust's direction (the windmill-brake one
+    where there are several), found independently by a scan and bisection."""
+    rho_a = RHO * float(SLOW_DISK.area)
+    for upflow in np.linspace(0.9, 1.5, 13):
+        v = inf.quasi_steady("pitt-peters", SLOW_LOADS, SLOW_STIFFNESS, SLOW_SPEED, upflow,
+                             RHO, SLOW_DISK)  # fmt: skip
+        gain = inf.gain_matrix("pitt-peters", v[0], SLOW_SPEED, upflow)
+        np.testing.assert_allclose(rho_a * v, gain @ (SLOW_LOADS - SLOW_STIFFNESS @ v),
+                                   atol=1e-12)  # fmt: skip
+        scan = _first_root_by_scan(SLOW_LOADS, SLOW_STIFFNESS, SLOW_SPEED, upflow, rho_a)
+        np.testing.assert_allclose(v[0], scan, atol=1e-9)
+
+
+def test_implicit_gradient_on_either_side_of_the_kink():
+    """The gradient with respect to the upflow, against finite differences, with the root
+    on each side of ``lambda = 0``."""
+
+    def v0(upflow):
+        return inf.quasi_steady("pitt-peters", SLOW_LOADS, SLOW_STIFFNESS, SLOW_SPEED, upflow,
+                                RHO, SLOW_DISK)[0]  # fmt: skip
+
+    signs = []
+    for upflow in (1.1, 1.45):
+        h = 1e-6
+        fd = (v0(upflow + h) - v0(upflow - h)) / (2 * h)
+        np.testing.assert_allclose(jax.grad(v0)(upflow), fd, rtol=1e-5)
+        signs.append(np.sign(float(v0(upflow)) - upflow))
+    assert signs == [1.0, -1.0]
+
+
 def test_an_unknown_inflow_kind_is_a_one_line_error():
     with pytest.raises(bj.DesignError, match="inflow = 'ring'; allowed: none, uniform"):
         bj.TimeAccurate(inflow="ring")
