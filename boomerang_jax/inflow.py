@@ -254,6 +254,11 @@ def _adjugate(m):
     return adjugate, m00 * adjugate[0][0] + m01 * adjugate[1][0] + m02 * adjugate[2][0]
 
 
+def _unspent(loads_0, b, v):
+    """``Q0 - B v``: the loads the inflow ``v`` leaves (scalars)."""
+    return tuple(q - bv for q, bv in zip(loads_0, _mat_vec(b, v), strict=True))
+
+
 def _scalars(a):
     """An array's entries as (nested) tuples of scalars: a vector's, or a matrix's rows."""
     return tuple(_scalars(x) if x.ndim else x for x in a)
@@ -302,15 +307,18 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
     q0, b, speed, up, ra = jax.lax.stop_gradient(args)
     q0, b = _scalars(q0), _scalars(b)
 
+    def gain_and_slope(v0, side):
+        """``G = L V^-1`` on ``side``'s branch and ``G' = dG/dv0``, by their entries."""
+        return jax.jvp(lambda x: _gain_entries(kind, x, speed, up, side), (v0,),
+                       (jnp.ones_like(v0),))  # fmt: skip
+
     def excess(v0, side):
-        """``F(v0)``, its slope ``1 - e0 . M^-1 G' (Q0 - B phi)`` (``M = rho A 1 + G B``,
-        ``G = L V^-1`` on ``side``'s branch, ``G' = dG/dv0``), and ``phi(v0)``."""
-        gain, slope = jax.jvp(lambda x: _gain_entries(kind, x, speed, up, side), (v0,),
-                              (jnp.ones_like(v0),))  # fmt: skip
+        """``F(v0)``, its slope ``1 - e0 . M^-1 G' (Q0 - B phi)`` (``M = rho A 1 + G B``),
+        and ``phi(v0)``."""
+        gain, slope = gain_and_slope(v0, side)
         adjugate, det = _adjugate(_system(gain, b, ra))
         v = tuple(x / det for x in _mat_vec(adjugate, _gain_times(gain, q0)))
-        rest = tuple(q - bv for q, bv in zip(q0, _mat_vec(b, v), strict=True))
-        dv0 = _mat_vec(adjugate[:1], _gain_times(slope, rest))[0] / det
+        dv0 = _mat_vec(adjugate[:1], _gain_times(slope, _unspent(q0, b, v)))[0] / det
         return v0 - v[0], 1.0 - dv0, v
 
     def newton(start, side):
@@ -340,21 +348,17 @@ def quasi_steady(kind: str, loads_0, stiffness, speed_inplane, upflow, density, 
 
     def residual(q0, b, speed, up, ra):
         """``R(v) = rho A v - G (Q0 - B v)`` at the solution, in the inputs."""
-        gain = _gain_entries(kind, v[0], speed, up, side)
-        rest = tuple(q - bv for q, bv in zip(q0, _mat_vec(b, v), strict=True))
-        return tuple(ra * x - g for x, g in zip(v, _gain_times(gain, rest), strict=True))
+        driven = _gain_times(_gain_entries(kind, v[0], speed, up, side), _unspent(q0, b, v))
+        return tuple(ra * x - g for x, g in zip(v, driven, strict=True))
 
     # dR/dv = M - (G' (Q0 - B v)) e0^T at the gradient-stopped point; the last Newton
     # step's residual carries the gradient.
-    gain, slope = jax.jvp(lambda x: _gain_entries(kind, x, speed, up, side), (v[0],),
-                          (jnp.ones_like(v[0]),))  # fmt: skip
-    rest = tuple(q - bv for q, bv in zip(q0, _mat_vec(b, v), strict=True))
-    column = _gain_times(slope, rest)
+    gain, slope = gain_and_slope(v[0], side)
+    column = _gain_times(slope, _unspent(q0, b, v))
     m = _system(gain, b, ra)
     jacobian = tuple((r[0] - c,) + tuple(r[1:]) for r, c in zip(m, column, strict=True))
     adjugate, det = _adjugate(jacobian)
-    loads_0, stiffness = _scalars(loads_0), _scalars(stiffness)
-    r = residual(loads_0, stiffness, speed_inplane, upflow, rho_a)
+    r = residual(_scalars(loads_0), _scalars(stiffness), speed_inplane, upflow, rho_a)
     return jnp.stack([x - y / det for x, y in zip(v, _mat_vec(adjugate, r), strict=True)])
 
 

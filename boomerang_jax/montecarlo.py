@@ -22,7 +22,7 @@ the model's first-pass step limit (`first_pass`: a vmapped solve keeps every thr
 accepted steps in buffers as long as its step limit, and for the averaged model's
 tens of steps the full limit's buffers cost more than the flights); the throws that
 reach it are flown again at the full limit (``flown_again``), so a flight's outcomes are
-the full limit's (one known exception in time-accurate inflow runs: docs/montecarlo.md).
+the full limit's (``experiments/step_counts.py --one-pass`` checks it; docs/montecarlo.md).
 
 Invalid throws. Every sampled throw must pass the same rules as a single `Throw`
 (`boomerang_jax.throw.throw_violations`: each number in its range, inclination >=
