@@ -9,9 +9,9 @@ with ``h = t_{i+1} - t_i``:
                + (2 (p_i - p_{i+1}) + h (v_i + v_{i+1})) s^3,
 
 third-order accurate in ``h`` and continuously differentiable across nodes. The
-measured quantity is a height-like linear function ``f = e . p`` or a squared distance
-``f = sum_k w_k (p_k - c_k)^2`` (horizontal distance from the thrower, distance from the
-catch point), both with closed-form derivatives in ``s``. An extremum is found at the
+measured quantity is ``f = a . p + sum_k w_k (p_k - c_k)^2`` (a `Measure`): a height-like
+linear function (``w = 0``) or a squared distance (``a = 0``: horizontal distance from
+the thrower, distance from the catch point), with closed-form derivatives in ``s``. An extremum is found at the
 best node and refined on the two intervals beside it: a scan, then Newton on
 ``df/ds = 0``.
 
@@ -26,6 +26,10 @@ Cost. The node buffers are as long as the solver's step limit (``max_steps``), f
 than a flight's accepted steps; the best node is searched block by block over the
 flight's own nodes only (`fold_nodes`), so the work is that of the flight, not of the
 buffer (a batch of flights under ``vmap`` runs as many blocks as its longest flight).
+Compile: a flight's outcomes search four measures (`node_extrema`), as one batch, and
+each search its two intervals as one batch: the program holds one copy of the search.
+Written out, once per measure and interval, the searches were a third of the flight's
+program and of its XLA compile (docs/speed.md, Cold compiles).
 """
 
 from typing import NamedTuple
@@ -39,22 +43,24 @@ BLOCK = 64  # nodes per block of the best-node search (a cost setting; results d
 
 
 class Measure(NamedTuple):
-    """``f(p) = weights . p`` (``squared=False``) or ``sum weights (p - centre)^2``."""
+    """``f(p) = linear . p + quadratic . (p - centre)^2``: a height-like linear function,
+    a (weighted) squared distance, or both. One form for every measure, so that several
+    are searched as one batch (`node_extrema`)."""
 
-    weights: jax.Array
+    linear: jax.Array
+    quadratic: jax.Array
     centre: jax.Array
-    squared: bool
 
 
 def height() -> Measure:
     """The CG height, ``p_z``."""
-    return Measure(jnp.array([0.0, 0.0, 1.0]), jnp.zeros(3), False)
+    return Measure(jnp.array([0.0, 0.0, 1.0]), jnp.zeros(3), jnp.zeros(3))
 
 
 def squared_distance(centre, horizontal: bool = False) -> Measure:
     """The squared distance from ``centre`` (in plan view if ``horizontal``)."""
     weights = jnp.array([1.0, 1.0, 0.0 if horizontal else 1.0])
-    return Measure(weights, jnp.asarray(centre, dtype=float), True)
+    return Measure(jnp.zeros(3), weights, jnp.asarray(centre, dtype=float))
 
 
 class Extremum(NamedTuple):
@@ -78,11 +84,12 @@ def _derivatives(measure: Measure, c, s):
     p = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
     dp = c[1] + s * (2.0 * c[2] + 3.0 * s * c[3])
     ddp = 2.0 * c[2] + 6.0 * s * c[3]
-    w = measure.weights
-    if not measure.squared:
-        return jnp.dot(w, p), jnp.dot(w, dp), jnp.dot(w, ddp)
-    r = p - measure.centre
-    return jnp.dot(w, r * r), 2.0 * jnp.dot(w, r * dp), 2.0 * jnp.dot(w, dp * dp + r * ddp)
+    a, q, r = measure.linear, measure.quadratic, p - measure.centre
+    return (
+        jnp.dot(a, p) + jnp.dot(q, r * r),
+        jnp.dot(a, dp) + 2.0 * jnp.dot(q, r * dp),
+        jnp.dot(a, ddp) + 2.0 * jnp.dot(q, dp * dp + r * ddp),
+    )
 
 
 def _refine(measure: Measure, c, sign):
@@ -90,11 +97,13 @@ def _refine(measure: Measure, c, sign):
     scan = jnp.linspace(0.0, 1.0, SCAN_POINTS)
     values = jax.vmap(lambda s: _derivatives(measure, c, s)[0])(scan)
     best = scan[jnp.argmax(sign * values)]
-    s = best
-    for _ in range(NEWTON_STEPS):
+
+    def newton(_, s):
         _, g, dg = _derivatives(measure, c, s)
         ok = sign * dg < 0  # curving the right way: a step toward the extremum
-        s = jnp.clip(s - jnp.where(ok, g / jnp.where(ok, dg, 1.0), 0.0), 0.0, 1.0)
+        return jnp.clip(s - jnp.where(ok, g / jnp.where(ok, dg, 1.0), 0.0), 0.0, 1.0)
+
+    s = jax.lax.fori_loop(0, NEWTON_STEPS, newton, best)
     better = sign * _derivatives(measure, c, s)[0] >= sign * _derivatives(measure, c, best)[0]
     return jnp.where(better, s, best)
 
@@ -124,11 +133,11 @@ def fold_nodes(partial, combine, init, arrays, start, stop, block: int = BLOCK, 
     return jax.lax.while_loop(lambda carry: carry[0] < stop, body, (start, init))[1]
 
 
-def best_node(measure: Measure, position, start, stop, maximise: bool):
+def best_node(measure: Measure, position, start, stop, maximise):
     """The index of the node in ``start <= index < stop`` with the largest
-    (``maximise``) or smallest ``measure`` (the first such; ``start`` clipped to 0 for
-    an empty range)."""
-    sign = 1.0 if maximise else -1.0
+    (``maximise``, a bool, traced or not) or smallest ``measure`` (the first such;
+    ``start`` clipped to 0 for an empty range)."""
+    sign = jnp.where(maximise, 1.0, -1.0)
 
     def partial(index, mask, p):
         values = jax.vmap(lambda x: _derivatives(measure, (x, 0.0, 0.0, 0.0), 0.0)[0])(p)
@@ -141,29 +150,24 @@ def best_node(measure: Measure, position, start, stop, maximise: bool):
         return jnp.where(take, b[0], a[0]), jnp.where(take, b[1], a[1])
 
     # Reverse mode cannot enter a while_loop: nothing in it is differentiated.
-    measure = measure._replace(
-        weights=jax.lax.stop_gradient(measure.weights),
-        centre=jax.lax.stop_gradient(measure.centre),
-    )
+    measure = jax.lax.stop_gradient(measure)
     start = jnp.maximum(jnp.asarray(start), 0)
     init = (jnp.asarray(-jnp.inf, dtype=position.dtype), start)
     return fold_nodes(partial, combine, init, (jax.lax.stop_gradient(position),), start, stop)[1]
 
 
-def node_extremum(
-    measure: Measure, times, position, velocity, start, stop, maximise: bool
-) -> Extremum:
+def node_extremum(measure: Measure, times, position, velocity, start, stop, maximise) -> Extremum:
     """The largest (``maximise``) or smallest ``measure`` over the nodes
     ``start <= index < stop`` and the interpolant between neighbouring such nodes.
 
     ``times`` (n,) in s, ``position`` (n, 3) in m and ``velocity`` (n, 3) in m/s are the
     nodes, earth frame (entries outside the range, e.g. ``inf`` after the flight, are
-    never read into the result). ``start`` and ``stop`` are integers (traced or not). The
-    value is in the measure's units (m for `height`, m^2 for `squared_distance`), the
-    time in s. With an empty range the result is node ``max(start, 0)``'s (clipped into
-    the arrays).
+    never read into the result). ``start`` and ``stop`` are integers and ``maximise`` a
+    bool (each traced or not). The value is in the measure's units (m for `height`, m^2
+    for `squared_distance`), the time in s. With an empty range the result is node
+    ``max(start, 0)``'s (clipped into the arrays).
     """
-    sign = 1.0 if maximise else -1.0
+    sign = jnp.where(maximise, 1.0, -1.0)
     n = times.shape[0]
     k = jnp.clip(best_node(measure, position, start, stop, maximise), 0, n - 1)
     # The intervals beside node k that lie inside the range; the others collapse onto k.
@@ -172,27 +176,19 @@ def node_extremum(
     idx = jnp.stack([jnp.where(inside(lo), lo, k), k, jnp.where(inside(hi), hi, k)])
     t, p, v = times[idx], position[idx], velocity[idx]
 
-    def interval(j):
-        """Interval j (0: before k, 1: after); a collapsed one (no neighbour) is the
-        constant node, given unit length so that everything stays finite."""
-        collapsed = ~(t[j + 1] > t[j])
-        t1 = jnp.where(collapsed, t[j] + 1.0, t[j + 1])
-        p1 = jnp.where(collapsed, p[j], p[j + 1])
-        v0 = jnp.where(collapsed, 0.0, v[j])
-        v1 = jnp.where(collapsed, 0.0, v[j + 1])
-        return t[j], t1, hermite_coefficients(t[j], t1, p[j], p1, v0, v1)
-
-    intervals = [interval(j) for j in (0, 1)]
-    frozen = [jax.lax.stop_gradient(c) for _, _, c in intervals]
-    s_best = [_refine(measure, c, sign) for c in frozen]
-    scores = jnp.stack(
-        [sign * _derivatives(measure, c, s)[0] for c, s in zip(frozen, s_best, strict=True)]
-    )
-    j = jnp.argmax(scores)
-
-    def at(j):
-        t0, t1, c = intervals[j]
-        s = s_best[j]
+    def extremum_on(j):
+        """The extremum on interval j (0: before k, 1: after): its score, value, time
+        and position. A collapsed interval (no neighbour) is the constant node, given
+        unit length so that everything stays finite."""
+        t0, t1, p0, p1, v0, v1 = t[j], t[j + 1], p[j], p[j + 1], v[j], v[j + 1]
+        collapsed = ~(t1 > t0)
+        t1 = jnp.where(collapsed, t0 + 1.0, t1)
+        p1 = jnp.where(collapsed, p0, p1)
+        v0, v1 = jnp.where(collapsed, 0.0, v0), jnp.where(collapsed, 0.0, v1)
+        c = hermite_coefficients(t0, t1, p0, p1, v0, v1)
+        frozen = jax.lax.stop_gradient(c)
+        s = _refine(measure, frozen, sign)
+        score = sign * _derivatives(measure, frozen, s)[0]
         _, g, dg = _derivatives(measure, c, s)
         dg = jax.lax.stop_gradient(dg)
         interior = (s > 0.0) & (s < 1.0) & (sign * dg < 0)
@@ -201,11 +197,25 @@ def node_extremum(
             interior, s - (g - jax.lax.stop_gradient(g)) / jnp.where(interior, dg, 1.0), s
         )
         where = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
-        return _derivatives(measure, c, s)[0], t0 + s * (t1 - t0), where
+        return score, _derivatives(measure, c, s)[0], t0 + s * (t1 - t0), where
 
-    (v0, t0, p0), (v1, t1, p1) = at(0), at(1)
-    pick = lambda a, b: jnp.where(j == 0, a, b)  # noqa: E731
-    return Extremum(pick(v0, v1), pick(t0, t1), pick(p0, p1), k)
+    # Both intervals as one batch: one copy of the search in the program, not two.
+    scores, values, at_times, positions = jax.vmap(extremum_on)(jnp.arange(2))
+    j = jnp.argmax(scores)
+    return Extremum(values[j], at_times[j], positions[j], k)
+
+
+def node_extrema(measures: list[Measure], times, position, velocity, start, stop,
+                 maximise) -> list[Extremum]:  # fmt: skip
+    """`node_extremum` of each of ``measures`` over the same nodes, with its own
+    ``start``, ``stop`` and ``maximise`` (sequences as long as ``measures``), searched
+    as one batch: the program holds one copy of the search, not one per measure."""
+    stacked = jax.tree.map(lambda *leaves: jnp.stack(leaves), *measures)
+    batched = jax.vmap(node_extremum, in_axes=(0, None, None, None, 0, 0, 0))(
+        stacked, times, position, velocity, jnp.stack([jnp.asarray(x) for x in start]),
+        jnp.stack([jnp.asarray(x) for x in stop]), jnp.asarray(maximise),
+    )  # fmt: skip
+    return [jax.tree.map(lambda x, i=i: x[i], batched) for i in range(len(measures))]
 
 
 def hermite_positions(times, position, velocity, at):

@@ -159,17 +159,18 @@ def _outcomes(options, solution: ig.Solution, radius) -> dict:
     nodes = (solution.step_times, solution.step_position, solution.step_velocity)
     count = solution.node_count
     plan = extrema.squared_distance(jnp.zeros(3), horizontal=True)
-    far = extrema.node_extremum(plan, *nodes, 0, count, maximise=True)
-    top = extrema.node_extremum(extrema.height(), *nodes, 0, count, maximise=True)
+    to_catch = extrema.squared_distance(options.catch_point)
+    # The return leg runs from the farthest node to the end. Where the flight never came
+    # back (the farthest point is the end), the leg's numbers are the end's instead
+    # (below). All four searches run as one batch (`extrema.node_extrema`).
+    farthest = extrema.best_node(plan, solution.step_position, 0, count, maximise=True)
+    far, top, close, catch = extrema.node_extrema(
+        [plan, extrema.height(), plan, to_catch], *nodes, (0, 0, farthest, farthest),
+        (count,) * 4, (True, True, False, False),
+    )  # fmt: skip
     max_distance = _root(far.value)
-    # The return leg starts at the farthest point; if that is the end (it never came
-    # back), the return leg is the end point alone (the range is empty).
     end_distance = _horizontal_distance(end)
     has_return_leg = end_distance < max_distance
-    leg = (far.index, jnp.where(has_return_leg, count, far.index))
-    close = extrema.node_extremum(plan, *nodes, *leg, maximise=False)
-    to_catch = extrema.squared_distance(options.catch_point)
-    catch = extrema.node_extremum(to_catch, *nodes, *leg, maximise=False)
     end_error = _safe_norm(end - options.catch_point)
     return {
         "flight_time": solution.end_time,

@@ -25,8 +25,21 @@ def _release_compiled_code():
     Linux's default limit of 65530 mappings per process (``vm.max_map_count``): XLA's
     next compile then aborts the process."""
     yield
-    jax.clear_caches()
-    gc.collect()
+    if _memory_mappings() > MAPPINGS_BEFORE_CLEARING:
+        jax.clear_caches()
+        gc.collect()
+
+
+MAPPINGS_BEFORE_CLEARING = 20_000  # of Linux's default limit of 65530
+
+
+def _memory_mappings() -> int:
+    """This process's memory mappings (Linux; elsewhere a count that always clears)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            return sum(1 for _ in maps)
+    except OSError:
+        return MAPPINGS_BEFORE_CLEARING + 1
 
 
 @pytest.fixture(scope="session")
