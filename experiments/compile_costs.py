@@ -13,7 +13,11 @@ of the built-in V with the default options, for both models:
 - ``gradient``: the gradient of the landing distance from the thrower w.r.t. every
   number of the design (reverse mode, the model's default adjoint);
 - ``montecarlo_chunk``: one Monte-Carlo chunk of ``--chunk`` throws of the realistic
-  scatter (`boomerang_jax.montecarlo`'s vmapped program, first-pass step limit).
+  scatter (`boomerang_jax.montecarlo`'s vmapped program, first-pass step limit);
+- ``outcome_gradient`` (with ``--one`` only; not in the table): the gradient of the sum
+  of four outcomes measured on the solver's nodes (max distance, max height, closest
+  approach, catch error), the kind of program the optimiser and the gradient tests
+  compile.
 
 Per entry point: ``trace_s`` (Python tracing to a jaxpr), ``lower_s`` (to StableHLO),
 ``xla_s`` (XLA's compile) and their sum ``total_s``, then the compiled program's run
@@ -60,6 +64,14 @@ def measure(model: str, entry: str, chunk: int, xla_options: dict | None = None)
                                    ["landing_point"][:2])  # fmt: skip
 
         function, args = eqx.filter_grad(distance), (design, throw, options)
+    elif entry == "outcome_gradient":
+
+        def outcomes(design, throw, options):
+            flight = trajectory._simulate.__wrapped__(design, throw, options)
+            names = ("max_distance", "max_height", "closest_approach", "catch_error")
+            return sum(flight[name] for name in names)
+
+        function, args = eqx.filter_grad(outcomes), (design, throw, options)
     else:
         base = studies.hand_throw(design)
         scatter = mc.realistic_scatter(base, design)

@@ -20,10 +20,13 @@ import boomerang_jax as bj  # noqa: E402
 
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_code():
-    """Drop JAX's compiled executables after each test module. Each one keeps a few
-    memory mappings until it is freed, and a worker that runs the whole suite would pass
-    Linux's default limit of 65530 mappings per process (``vm.max_map_count``): XLA's
-    next compile then aborts the process."""
+    """Drop JAX's compiled executables after a test module once the process holds more
+    than `MAPPINGS_BEFORE_CLEARING` memory mappings. Each executable keeps a few until it
+    is freed, and a worker that runs the whole suite would pass Linux's default limit of
+    65530 mappings per process (``vm.max_map_count``): XLA's next compile then aborts the
+    process. Below the threshold the next modules reuse what is compiled (the single
+    operations outside a flight, compiled again after every drop, were thousands of
+    compiles)."""
     yield
     if _memory_mappings() > MAPPINGS_BEFORE_CLEARING:
         jax.clear_caches()

@@ -94,7 +94,7 @@ def test_the_gradient_is_the_envelope_theorems(nodes):
             0
         ].value
 
-    value, gradient = jax.value_and_grad(nearest)(CENTRE)
+    value, gradient = jax.jit(jax.value_and_grad(nearest))(CENTRE)
     at = node_extremum(
         extrema.squared_distance(CENTRE), times, position, velocity, 0, count, False
     ).position
