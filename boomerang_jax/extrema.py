@@ -9,11 +9,11 @@ with ``h = t_{i+1} - t_i``:
                + (2 (p_i - p_{i+1}) + h (v_i + v_{i+1})) s^3,
 
 third-order accurate in ``h`` and continuously differentiable across nodes. The
-measured quantity is ``f = a . p + sum_k w_k (p_k - c_k)^2`` (a `Measure`): a height-like
-linear function (``w = 0``) or a squared distance (``a = 0``: horizontal distance from
-the thrower, distance from the catch point), with closed-form derivatives in ``s``. An extremum is found at the
-best node and refined on the two intervals beside it: a scan, then Newton on
-``df/ds = 0``.
+measured quantity is ``f = a . p + sum_k w_k (p_k - c_k)^2`` (a `Measure`): a
+height-like linear function (``w = 0``) or a squared distance (``a = 0``: horizontal
+distance from the thrower, distance from the catch point), with closed-form derivatives
+in ``s``. An extremum is found at the best node and refined on the two intervals beside
+it: a scan, then Newton on ``df/ds = 0``.
 
 Gradients. The refined ``s*`` is found under ``stop_gradient``. At an interior
 stationary point it carries the implicit-function derivative ``d s* = -d g / (dg/ds)``
