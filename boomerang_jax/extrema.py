@@ -26,10 +26,10 @@ Cost. The node buffers are as long as the solver's step limit (``max_steps``), f
 than a flight's accepted steps; the best node is searched block by block over the
 flight's own nodes only (`fold_nodes`), so the work is that of the flight, not of the
 buffer (a batch of flights under ``vmap`` runs as many blocks as its longest flight).
-Compile: a flight's outcomes search four measures (`node_extrema`), as one batch, and
-each search its two intervals as one batch: the program holds one copy of the search.
-Written out, once per measure and interval, the searches were a third of the flight's
-program and of its XLA compile (docs/speed.md, Cold compiles).
+Compile: a flight's outcomes search four measures (`node_extrema`) as one batch, and
+each search its two intervals as one batch, so the program holds one copy of the search;
+written out once per measure and interval, the searches were a large share of a flight's
+program (docs/speed.md, Cold compiles).
 """
 
 from typing import NamedTuple
