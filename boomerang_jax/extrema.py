@@ -43,8 +43,9 @@ BLOCK = 64  # nodes per block of the best-node search (a cost setting; results d
 
 
 class Measure(NamedTuple):
-    """``f(p) = linear . p + quadratic . (p - centre)^2``: a height-like linear function,
-    a (weighted) squared distance, or both. One form for every measure, so that several
+    """``f(p) = linear . p + quadratic . (p - centre)^2`` (``p`` and ``centre`` in m, earth
+    frame; ``f`` in m or m^2): a height-like linear function, a (weighted) squared
+    distance, or both. One form for every measure, so that several
     are searched as one batch (`node_extrema`)."""
 
     linear: jax.Array
@@ -211,9 +212,10 @@ def node_extrema(measures: list[Measure], times, position, velocity, start, stop
     ``start``, ``stop`` and ``maximise`` (sequences as long as ``measures``), searched
     as one batch: the program holds one copy of the search, not one per measure."""
     stacked = jax.tree.map(lambda *leaves: jnp.stack(leaves), *measures)
+    indices = lambda xs: jnp.stack([jnp.asarray(x) for x in xs])  # noqa: E731
     batched = jax.vmap(node_extremum, in_axes=(0, None, None, None, 0, 0, 0))(
-        stacked, times, position, velocity, jnp.stack([jnp.asarray(x) for x in start]),
-        jnp.stack([jnp.asarray(x) for x in stop]), jnp.asarray(maximise),
+        stacked, times, position, velocity, indices(start), indices(stop),
+        jnp.asarray(maximise),
     )  # fmt: skip
     return [jax.tree.map(lambda x, i=i: x[i], batched) for i in range(len(measures))]
 

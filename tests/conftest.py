@@ -17,6 +17,8 @@ import pytest  # noqa: E402
 
 import boomerang_jax as bj  # noqa: E402
 
+MAPPINGS_BEFORE_CLEARING = 20_000  # of Linux's default limit of 65530
+
 
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_code():
@@ -31,9 +33,6 @@ def _release_compiled_code():
     if _memory_mappings() > MAPPINGS_BEFORE_CLEARING:
         jax.clear_caches()
         gc.collect()
-
-
-MAPPINGS_BEFORE_CLEARING = 20_000  # of Linux's default limit of 65530
 
 
 def _memory_mappings() -> int:
